@@ -1,0 +1,47 @@
+# puma560 developer tasks.  Everything runs from the project venv in .venv/, which is
+# (re)built from requirements.txt only when requirements.txt or setup.py/setup.cfg change.
+
+PYTHON ?= python3
+VENV   := .venv
+VPY    := $(VENV)/bin/python
+STAMP  := $(VENV)/.stamp
+
+.DEFAULT_GOAL := test
+.PHONY: venv test bench demo lint format clean distclean
+
+venv: $(STAMP)
+
+# COLCON_IGNORE keeps a recursive `colcon build` from crawling into the venv.
+$(STAMP): requirements.txt setup.py setup.cfg
+	@test -x $(VPY) || $(PYTHON) -m venv $(VENV)
+	@touch $(VENV)/COLCON_IGNORE
+	$(VPY) -m pip install -r requirements.txt
+	$(VPY) -m pip install --no-deps -e .
+	@touch $@
+
+test: venv
+	$(VENV)/bin/ruff check .
+	$(VPY) -m pytest -q test
+
+bench: venv
+	@set -e; for f in $$(ls bench/*.py 2>/dev/null | LC_ALL=C sort); do \
+		echo "== $$f"; $(VPY) $$f; \
+	done
+
+demo:  # placeholder; the real target will depend on venv
+	@echo 'demo: not yet implemented (see issue 4)'; exit 1
+
+lint: venv
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
+
+format: venv
+	$(VENV)/bin/ruff check --fix .
+	$(VENV)/bin/ruff format .
+
+clean:
+	rm -rf build install log .pytest_cache .ruff_cache .hypothesis *.egg-info
+	find . -path ./$(VENV) -prune -o -type d -name __pycache__ -print0 | xargs -0 rm -rf
+
+distclean: clean
+	rm -rf $(VENV)

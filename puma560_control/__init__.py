@@ -1,0 +1,1 @@
+"""ROS 2 Jazzy nodes for simulating and controlling the PUMA 560 arm."""

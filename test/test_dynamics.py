@@ -1,0 +1,230 @@
+"""
+The explicit model (Tables A4-A7, corrected) against the RNE and against the physics.
+
+Tolerances: 1e-10 absolute [SI] for explicit vs RNE (both are exact rearrangements of the
+same equations; what is left is rounding, ~1e-14); finite-difference checks use central
+differences with h = 1e-6 rad, whose truncation error (~h^2 |A'''| ~ 1e-11) and rounding
+(~1e-16 |A| / h ~ 1e-9) bound them at 1e-7.
+"""
+
+import numpy as np
+import pytest
+
+from puma560_dynamics import MEASURED, RNE, ExplicitModel, forward_dynamics, rk4_step
+from puma560_dynamics.kinematics import kinetic_energy, potential_energy
+from puma560_dynamics.rne import PAIRS
+
+ATOL = 1e-10
+
+
+def random_states(n, seed):
+    rng = np.random.default_rng(seed)
+    q = rng.uniform(-np.pi, np.pi, (n, 6))
+    qd = rng.uniform(-2.0, 2.0, (n, 6))
+    qdd = rng.uniform(-5.0, 5.0, (n, 6))
+    return q, qd, qdd
+
+
+@pytest.fixture(scope='module')
+def full():
+    return ExplicitModel('full', 'measured')
+
+
+@pytest.fixture(scope='module')
+def rne():
+    return RNE()
+
+
+def test_explicit_equals_rne_elementwise(full, rne):
+    q, qd, qdd = random_states(250, seed=1)
+    for got, want in zip(full.terms(q), rne.terms(q), strict=True):
+        np.testing.assert_allclose(got, want, rtol=0, atol=ATOL)
+    np.testing.assert_allclose(full.torque(q, qd, qdd), rne.torque(q, qd, qdd), rtol=0, atol=ATOL)
+
+
+def test_separate_methods_match_terms(full, rne):
+    q, _, _ = random_states(20, seed=2)
+    for model in (full, rne):
+        A, B, C, g = model.terms(q)
+        np.testing.assert_allclose(model.A(q), A, rtol=0, atol=ATOL)
+        np.testing.assert_allclose(model.B(q), B, rtol=0, atol=ATOL)
+        np.testing.assert_allclose(model.C(q), C, rtol=0, atol=ATOL)
+        np.testing.assert_allclose(model.g(q), g, rtol=0, atol=ATOL)
+
+
+def test_torque_is_equation_1(full):
+    """Gamma = A qdd + B [qd qd] + C [qd^2] + g with the paper's product ordering."""
+    q, qd, qdd = random_states(30, seed=3)
+    A, B, C, g = full.terms(q)
+    qq = np.stack([qd[:, j] * qd[:, k] for j, k in PAIRS], axis=1)
+    want = (np.einsum('nij,nj->ni', A, qdd) + np.einsum('nip,np->ni', B, qq)
+            + np.einsum('nij,nj->ni', C, qd**2) + g)  # fmt: skip
+    np.testing.assert_allclose(full.torque(q, qd, qdd), want, rtol=0, atol=ATOL)
+
+
+@pytest.mark.parametrize('seed', [11, 12, 13])
+def test_explicit_equals_rne_for_other_parameters(seed):
+    """Table A2 (corrected) is right as formulas, not just at the measured values."""
+    p = MEASURED.perturbed(seed).with_payload(2.0, r_z=0.05, inertia_xx=1e-3, inertia_zz=5e-4)
+    q, qd, qdd = random_states(100, seed)
+    np.testing.assert_allclose(
+        ExplicitModel('full', 'measured', params=p).torque(q, qd, qdd),
+        RNE(p).torque(q, qd, qdd), rtol=0, atol=ATOL,
+    )  # fmt: skip
+
+
+@pytest.mark.parametrize('variant', ['full', 'abbreviated'])
+@pytest.mark.parametrize('constants', ['measured', 'table_a3'])
+def test_A_symmetric_positive_definite(variant, constants):
+    q, _, _ = random_states(500, seed=4)
+    A = ExplicitModel(variant, constants).A(q)
+    np.testing.assert_array_equal(A, np.swapaxes(A, 1, 2))
+    assert np.linalg.eigvalsh(A).min() > 0.1  # the motor inertias alone are >= 0.179
+
+
+def _dA(model, q, h=1e-6):
+    """dA/dq_k by central differences: (6, 6, 6) indexed [i, j, k]."""
+    out = np.empty((6, 6, 6))
+    for k in range(6):
+        e = np.zeros(6)
+        e[k] = h
+        out[:, :, k] = (model.A(q + e) - model.A(q - e)) / (2 * h)
+    return out
+
+
+@pytest.mark.parametrize('constants', ['measured', 'table_a3'])
+def test_B_and_C_are_christoffel_symbols_of_A(constants):
+    """Eqs. (4)-(6): b_i,jk = 2 beta^i,jk, c_ij = beta^i,jj, beta from derivatives of A.
+    (The abbreviated model drops terms element by element, so it is not exactly
+    Christoffel-consistent; it is checked against the full model instead.)"""
+    model = ExplicitModel('full', constants)
+    rng = np.random.default_rng(5)
+    for q in rng.uniform(-np.pi, np.pi, (10, 6)):
+        d = _dA(model, q)
+        beta = 0.5 * (d + np.swapaxes(d, 1, 2) - np.transpose(d, (2, 0, 1)))  # [i, j, k]
+        B = np.stack([2 * beta[:, j, k] for j, k in PAIRS], axis=1)
+        C = np.stack([beta[:, j, j] for j in range(6)], axis=1)
+        np.testing.assert_allclose(model.B(q), B, rtol=0, atol=1e-7)
+        np.testing.assert_allclose(model.C(q), C, rtol=0, atol=1e-7)
+
+
+def test_gravity_is_gradient_of_potential(full):
+    rng = np.random.default_rng(6)
+    h = 1e-6
+    for q in rng.uniform(-np.pi, np.pi, (10, 6)):
+        grad = np.empty(6)
+        for k in range(6):
+            e = np.zeros(6)
+            e[k] = h
+            grad[k] = (potential_energy(q + e) - potential_energy(q - e)) / (2 * h)
+        np.testing.assert_allclose(full.g(q), grad, rtol=0, atol=1e-7)
+
+
+def test_energy_conserved_in_free_motion(full):
+    """Unforced, frictionless: kinetic + potential energy constant under forward dynamics.
+    RK4 at 1 ms over 2 s; the drift bound (1e-6 J/s, the simulator's target) is far above
+    RK4's O(dt^4) error for these speeds."""
+    q = np.array([0.3, -0.5, 0.8, 0.2, 0.6, -0.4])
+    qd = np.array([1.0, -0.8, 1.2, 2.0, -1.5, 1.0])
+    tau = np.zeros(6)
+
+    def accel(qq, vv):
+        return forward_dynamics(full, qq, vv, tau)
+
+    def energy(qq, vv):
+        return kinetic_energy(full, qq, vv) + potential_energy(qq)
+
+    e0 = energy(q, qd)
+    dt, steps = 1e-3, 2000
+    for _ in range(steps):
+        q, qd = rk4_step(accel, q, qd, dt)
+    drift = abs(energy(q, qd) - e0) / (dt * steps)
+    assert drift < 1e-6, f'energy drift {drift:.2e} J/s'
+    assert np.abs(qd).max() > 0.1  # it really moved
+
+
+def test_forward_dynamics_inverts_torque(full, rne):
+    q, qd, qdd = random_states(50, seed=7)
+    for model in (full, rne):
+        tau = model.torque(q, qd, qdd)
+        np.testing.assert_allclose(forward_dynamics(model, q, qd, tau), qdd, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(forward_dynamics(model, q[0], qd[0], tau[0]), qdd[0],
+                                   rtol=0, atol=1e-9)  # fmt: skip
+
+
+@pytest.mark.parametrize('model', [ExplicitModel('full'), ExplicitModel('abbreviated'), RNE()],
+                         ids=['full', 'abbreviated', 'rne'])  # fmt: skip
+def test_shapes_single_and_batched(model):
+    q, qd, qdd = random_states(7, seed=8)
+    assert model.A(q[0]).shape == (6, 6) and model.A(q).shape == (7, 6, 6)
+    assert model.B(q[0]).shape == (6, 15) and model.B(q).shape == (7, 6, 15)
+    assert model.C(q[0]).shape == (6, 6) and model.C(q).shape == (7, 6, 6)
+    assert model.g(q[0]).shape == (6,) and model.g(q).shape == (7, 6)
+    assert model.torque(q[0], qd[0], qdd[0]).shape == (6,)
+    assert model.torque(q, qd, qdd).shape == (7, 6)
+    # each row of a batch equals the single evaluation
+    batch = model.torque(q, qd, qdd)
+    for n in range(7):
+        np.testing.assert_allclose(model.torque(q[n], qd[n], qdd[n]), batch[n], rtol=0, atol=0)
+    # lists and non-contiguous arrays are accepted
+    np.testing.assert_allclose(model.torque(list(q[0]), qd[0], qdd[0]), batch[0], atol=0)
+    np.testing.assert_allclose(model.torque(q.T.copy().T[0], qd[0], qdd[0]), batch[0], atol=0)
+
+
+@pytest.mark.parametrize('model', [ExplicitModel('full'), RNE()], ids=['explicit', 'rne'])
+def test_bad_input_raises_value_error(model):
+    z = np.zeros(6)
+    for bad, match in [
+        (np.zeros(5), 'shape'),
+        (np.zeros((2, 3)), 'shape'),
+        (np.zeros((2, 2, 6)), 'shape'),
+        (np.array([0, 0, np.nan, 0, 0, 0.0]), 'NaN'),
+        (np.array([0, 0, np.inf, 0, 0, 0.0]), 'NaN or infinite'),
+        ('abcdef', 'array'),
+    ]:
+        with pytest.raises(ValueError, match=match):
+            model.torque(bad, z, z)
+        with pytest.raises(ValueError, match=match):
+            model.A(bad)
+    with pytest.raises(ValueError, match='qd'):
+        model.torque(z, np.full(6, np.nan), z)
+    with pytest.raises(ValueError, match='same shape'):
+        model.torque(np.zeros((3, 6)), np.zeros((4, 6)), np.zeros((3, 6)))
+
+
+def test_bad_model_arguments():
+    with pytest.raises(ValueError, match='unknown variant'):
+        ExplicitModel('fast')
+    with pytest.raises(ValueError, match='unknown constants'):
+        ExplicitModel('full', 'guessed')
+    with pytest.raises(ValueError, match='Parameters'):
+        RNE(params={'m2': 17.4})
+
+
+def test_abbreviated_close_to_full():
+    """The 1 % model stays within a few percent of the full one on typical states."""
+    q, qd, qdd = random_states(2000, seed=9)
+    full = ExplicitModel('full').torque(q, qd, qdd)
+    abbr = ExplicitModel('abbreviated').torque(q, qd, qdd)
+    rel = np.linalg.norm(abbr - full, axis=1) / np.linalg.norm(full, axis=1)
+    assert np.median(rel) < 0.02
+    assert 0.0 < np.percentile(rel, 95) < 0.05
+
+
+def test_op_counts_are_measured_and_ordered():
+    full = ExplicitModel('full').op_counts()
+    abbr = ExplicitModel('abbreviated').op_counts()
+    for c in (full, abbr):
+        for path in ('torque', 'A', 'terms'):
+            assert c[path]['total'] == c[path]['mul'] + c[path]['add'] > 0
+        assert c['A']['total'] < c['terms']['total'] < c['torque']['total']
+    assert abbr['torque']['total'] < full['torque']['total'] / 2
+    assert abbr['A']['total'] < full['A']['total'] / 5
+
+
+def test_generated_equation_1_is_up_to_date():
+    from puma560_dynamics import codegen
+
+    assert codegen.TARGET.read_text() == codegen.generate(), (
+        'run: python -m puma560_dynamics.codegen'
+    )
