@@ -1,8 +1,10 @@
 """
-Tables A4-A7 of Armstrong, Khatib & Burdick (1986), transcribed literally as printed.
+Tables A4-A7 of Armstrong, Khatib & Burdick (1986), corrected: the explicit model.
 
-This module is a faithful record of the appendix, typos included: nothing is corrected or
-simplified here. Corrections belong elsewhere and are checked numerically against this record.
+This is the transcription of :mod:`._tables_printed` (the faithful record of the printed
+appendix) with the corrections of docs/ERRATA.md applied, each marked ``# ERRATUM E<n>``.
+With the constants of Table A2 (corrected, :func:`puma560_dynamics.constants.table_a2`) the
+full expressions reproduce the RNE of the measured parameters to rounding (< 1e-13).
 
 - ``*_full``: the full expressions ("a11 = ...").
 - ``*_abbrev``: the abbreviated expressions ("≈ ..."), written in terms of the constants of
@@ -14,18 +16,8 @@ Layout of the returned flat tuples:
 
 - ``A``: a11 a12 a13 a14 a15 a16 a22 a23 a24 a25 a26 a33 a34 a35 a36 a44 a45 a46 a55 a56 a66.
 - ``B``: b_ijk for i = 1..6, (j, k) in (12 13 14 15 16 23 24 25 26 34 35 36 45 46 56).
-- ``C``: c11 c12 ... c66, row-major.
+- ``C``: c11 c12 ... c66, row-major (``C_full(k, t, b)`` takes the B tuple for its references).
 - ``g``: g1..g6 of Table A7 (named ``grav1..grav6`` here: ``g1..g5`` are constants).
-
-Reading decisions (printed text -> code):
-
-- b112: the printed ``2 * {`` is never closed; it is closed at the end of the expression, so the
-  ``I10`` and ``I11`` terms are inside the factor 2 (the abbreviated ``-2.13e-2`` = I10, not
-  2 * I10, suggests the brace should close before ``+ I10``).
-- c12: the leading unary ``+`` (``c12 = +I4 * C2 ...``) is dropped.
-- c15 and g2: a ``;`` printed in the middle of the expression is ignored (the next printed line
-  is part of the expression).
-- ``{ }`` are written ``( )``; ``0.`` is ``0.0``; the printed ``1``, ``2``, ``0.5`` are kept.
 
 Only ``+``, ``-`` (also unary) and ``*`` are used, so the kernels run under numba, on floats, on
 numpy arrays and on operation-counting number classes.
@@ -96,11 +88,11 @@ def A_full(k, t):
                + I18 * S4 * S5 + I22 * (SC23 * C5 + CC23 * C4 * S5))
     )
     a12 = (
-        I4 * S2 + I8 * C23 + I9 * C2 + I13 * S23 - I15 * C23 * S4 * S5 + I16 * S2 * S4 * S5 + I18 * (S23 * C4 * S5 - C23 * C5)
+        I4 * S2 + I8 * C23 + I9 * C2 + I13 * S23 - I15 * C23 * S4 * S5 + I16 * S2 * S4 * S5 + I18 * (S23 * C4 * S5 - C23 * C5)  # ERRATUM E1
         + I19 * S23 * SC4 + I20 * S4 * (S23 * C4 * CC5 + C23 * SC5) + I22 * S23 * S4 * S5
     )
     a13 = (
-        I8 * C23 + I13 * S23 - I15 * C23 * S4 * S5 + I19 * S23 * SC4 + I18 * (S23 * C4 * S5 - C23 * C5) + I22 * S23 * S4 * S5
+        I8 * C23 + I13 * S23 - I15 * C23 * S4 * S5 + I19 * S23 * SC4 + I18 * (S23 * C4 * S5 - C23 * C5) + I22 * S23 * S4 * S5  # ERRATUM E1
         + I20 * S4 * (S23 * C4 * CC5 + C23 * SC5)
     )
     a14 = I14 * C23 + I15 * S23 * C4 * S5 + I16 * C2 * C4 * S5 + I18 * C23 * S4 * S5 - I20 * (S23 * C4 * SC5 + C23 * SS5) + I22 * C23 * C4 * S5
@@ -270,14 +262,14 @@ def B_full(k, t):
         -I3 * SC2 + I5 * C223 + I7 * SC23 - I12 * S223 + I15 * (2 * SC23 * C5 + (1 - 2 * SS23) * C4 * S5)
         + I16 * (C223 * C5 - S223 * C4 * S5) + I21 * SC23 * CC4 + I20 * ((1 + CC4) * SC23 * SS5 - (1 - 2 * SS23) * C4 * SC5)
         + I22 * ((1 - 2 * SS23) * C5 - 2 * SC23 * C4 * S5)
-    ) + I10 * (1 - 2 * SS23) + I11 * (1 - 2 * SS2)
+    ) + I10 * (1 - 2 * SS23) + I11 * (1 - 2 * SS2)  # ERRATUM E2
     b113 = 2 * (
         I5 * C2 * C23 + I7 * SC23 - I12 * C2 * S23 + I15 * (2 * SC23 * C5 + (1 - 2 * SS23) * C4 * S5)
         + I16 * C2 * (C23 * C5 - S23 * C4 * S5) + I21 * SC23 * CC4 + I20 * ((1 + CC4) * SC23 * SS5 - (1 - 2 * SS23) * C4 * SC5)
         + I22 * ((1 - 2 * SS23) * C5 - 2 * SC23 * C4 * S5)
-    ) + I10 * (1 - 2 * SS23)
+    ) + I10 * (1 - 2 * SS23)  # ERRATUM E2
     b114 = 2 * (
-        -I15 * SC23 * S4 * S5 - I16 * C2 * C23 * S4 * S5 + I18 * C4 * S5 - I20 * (SS23 * SS5 * SC4 - SC23 * S4 * SC5)
+        -I15 * SC23 * S4 * S5 - I16 * C2 * C23 * S4 * S5 + I18 * C4 * S5 - I20 * (SS23 * SS5 * SC4 - SC23 * S4 * SC5)  # ERRATUM E3
         - I22 * CC23 * S4 * S5 - I21 * SS23 * SC4
     )
     b115 = 2 * (
@@ -325,7 +317,7 @@ def B_full(k, t):
     b312 = 0.0
     b313 = 0.0
     b314 = (
-        2 * (-I15 * C23 * C4 * S5 + I22 * S23 * C4 * S5 + I20 * (S23 * (CC5 * CC4 - 0.5) + C23 * C4 * SC5))
+        2 * (-I15 * C23 * C4 * S5 + I22 * S23 * C4 * S5 + I20 * (S23 * (CC5 * CC4 - 0.5) + C23 * C4 * SC5))  # ERRATUM E4
         + I14 * S23 + I19 * S23 * (1 - (2 * SS4))
     )
     b315 = (
@@ -436,13 +428,13 @@ def B_abbrev(k, t):
         -2 * I3 * SC2  # -2.76
         + 2 * I5 * C223  # 7.44e-1
         + 2 * I7 * SC23  # 0.60
-        + 2 * I10 * (1 - 2 * SS23)  # -2.13e-2 (but 2 * I10 = -4.26e-2)
+        + I10 * (1 - 2 * SS23)  # -2.13e-2 = I10 (ERRATUM E2)
     )
     b113 = (
         2 * I5 * C2 * C23  # 7.44e-1
         + 2 * I7 * SC23  # 0.60
         - 2 * I12 * C2 * S23  # 2.20e-2
-        + 2 * I10 * (1 - 2 * SS23)  # -2.13e-2 (but 2 * I10 = -4.26e-2)
+        + I10 * (1 - 2 * SS23)  # -2.13e-2 = I10 (ERRATUM E2)
     )
     b114 = (
         -2 * I15 * SC23 * S4 * S5  # -2.50e-3
@@ -616,7 +608,7 @@ def C_full(k, t, b):
         I4 * C2 - I8 * S23 - I9 * S2 + I13 * C23
         + I15 * S23 * S4 * S5 + I16 * C2 * S4 * S5
         + I18 * (C23 * C4 * S5 + S23 * C5) + I19 * C23 * SC4
-        + I20 * S4 * (C23 * C4 * CC5 - S23 * SC5)
+        + I20 * S4 * (C23 * C4 * CC5 - S23 * SC5)  # ERRATUM E5
         + I22 * C23 * S4 * S5
     )
     c13 = 0.5 * b123

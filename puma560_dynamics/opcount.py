@@ -7,15 +7,22 @@ distinct operation nodes that the requested outputs depend on. So work shared be
 outputs (a trig product used by A and by B) counts once, and work whose result is not used
 (a term multiplied into an output that is not asked for) does not count, as a compiler would
 have it. Operations between two plain constants of the code (e.g. ``0.5 * 2``) are folded
-and not counted; sines and cosines are not counted, as in the paper (section 1).
-Subtraction and negation count as additions, as the paper's "additions".
+and not counted. Inside ``with constant_folding():`` so are operations with an exact 0 or
++-1 of the code (``x * 0``, ``x * 1``, ``x + 0``), as a program specialised to its constants
+would have them; this matters for the RNE, whose generic recursion multiplies by the zero
+velocity of the base, the 0/+-1 cosines and sines of Table A1's right angles and the zero
+centre-of-gravity coordinates, which the compiled code (IEEE semantics) really computes.
+Sines and cosines are not counted, as in the paper (section 1). Subtraction and negation
+count as additions, as the paper's "additions".
 """
 
 from __future__ import annotations
 
+from contextlib import contextmanager
+
 import numpy as np
 
-__all__ = ['Traced', 'count_ops', 'leaves']
+__all__ = ['Traced', 'constant_folding', 'count_ops', 'leaves']
 
 
 class Traced:
@@ -38,23 +45,36 @@ class Traced:
             return NotImplemented
         return Traced(value, op, (self, other))
 
+    # Constant folding with plain numbers: x + 0, x - 0, x * 1 are x; x * 0 is 0; x * -1
+    # and 0 - x are a negation. (Negation counts as an addition: a sign change that a
+    # specialised program would fold into the next addition is still counted once.)
     def __add__(self, o):
+        if _is_const(o, 0.0):
+            return self
         return self._bin(o, 'add', self.value + self._v(o))
 
-    def __radd__(self, o):
-        return self._bin(o, 'add', self._v(o) + self.value)
+    __radd__ = __add__
 
     def __sub__(self, o):
+        if _is_const(o, 0.0):
+            return self
         return self._bin(o, 'add', self.value - self._v(o))
 
     def __rsub__(self, o):
+        if _is_const(o, 0.0):
+            return -self
         return self._bin(o, 'add', self._v(o) - self.value)
 
     def __mul__(self, o):
+        if _is_const(o, 1.0):
+            return self
+        if _is_const(o, 0.0):
+            return 0.0
+        if _is_const(o, -1.0):
+            return -self
         return self._bin(o, 'mul', self.value * self._v(o))
 
-    def __rmul__(self, o):
-        return self._bin(o, 'mul', self._v(o) * self.value)
+    __rmul__ = __mul__
 
     def __neg__(self):
         return Traced(-self.value, 'add', (self,))
@@ -74,6 +94,24 @@ class Traced:
 
     def __repr__(self):
         return f'Traced({self.value!r}, {self.op})'
+
+
+_FOLD = [False]
+
+
+@contextmanager
+def constant_folding(enabled: bool = True):
+    """Within the block, Traced folds operations with an exact 0 or 1 of the code."""
+    old = _FOLD[0]
+    _FOLD[0] = enabled
+    try:
+        yield
+    finally:
+        _FOLD[0] = old
+
+
+def _is_const(x, c: float) -> bool:
+    return _FOLD[0] and not isinstance(x, Traced) and x == c
 
 
 def leaves(values) -> list[Traced]:
