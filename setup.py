@@ -21,11 +21,10 @@ setup(
     license='BSD-3-Clause',
     entry_points={
         'console_scripts': [
-            # ROS 2 node executables go here, e.g.:
-            # 'arm_sim = puma560_control.arm_sim:main',
-            # 'dynamics_node = puma560_control.dynamics_node:main',
-            # 'servo_node = puma560_control.servo_node:main',
-            # 'send_goal = puma560_control.send_goal:main',
+            'arm_sim = puma560_control.arm_sim:main',
+            'dynamics_node = puma560_control.dynamics_node:main',
+            'servo_node = puma560_control.servo_node:main',
+            'send_goal = puma560_control.send_goal:main',
         ],
     },
 )

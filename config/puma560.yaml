@@ -1,8 +1,57 @@
-# Placeholder ROS 2 parameter file for the puma560_control nodes.
-# Installed to share/puma560_control/config/puma560.yaml.
-# Node parameters (e.g. arm_sim, dynamics_node, servo_node) will be added here, in the
-# usual form:
-#   <node_name>:
-#     ros__parameters:
-#       <name>: <value>
-{}
+# Parameters of the puma560_control nodes (ros2 run ... --ros-args --params-file this file).
+# Units are in the names or the comments; every parameter is declared with a description
+# (the nodes refuse to start, naming the parameter, when a value is invalid).
+
+arm_sim:
+  ros__parameters:
+    joint_names: [joint_1, joint_2, joint_3, joint_4, joint_5, joint_6]
+    publish_rate_hz: 1000.0          # state rate = 1 / integration period [Hz]
+    clock_mode: realtime             # realtime | lockstep (publishes /clock)
+    lockstep_timeout_s: 0.2          # lockstep: wall time to wait for a command [s]
+    initial_position: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]   # [rad]
+    friction: true
+    coulomb_friction: [6.3, 5.5, 2.6, 1.3, 1.0, 1.2]     # breakaway torque [N m], Table 7
+    viscous_friction: [2.0, 2.0, 1.0, 0.3, 0.3, 0.3]     # [N m s/rad], assumed (not in the paper)
+    stiction_velocity: 0.02          # regularisation of the Coulomb term [rad/s]
+    substeps: 1                      # RK4 steps per period
+    perturbation_seed: -1            # >= 0: perturb the plant within the paper's tolerances
+    perturbation_scale: 1.0          # perturbation, in multiples of the tolerances
+    payload_mass: 0.0                # payload on link 6, unknown to the controller [kg]
+    payload_com_z: 0.05              # its centre of gravity on the z6 axis [m]
+    brake_timeout_s: 0.5             # no valid command for this long: brakes on [s]
+
+dynamics_node:
+  ros__parameters:
+    rate_hz: 250.0                   # one update per four servo periods (Table 2)
+    variant: full                    # full | abbreviated
+    constants: table_a3              # table_a3 (printed) | measured (Table A2 on Tables 4-6)
+    trigger: timer                   # timer | joint_state
+    joint_names: [joint_1, joint_2, joint_3, joint_4, joint_5, joint_6]
+
+servo_node:
+  ros__parameters:
+    rate_hz: 1000.0                  # [Hz]
+    trigger: timer                   # timer | joint_state
+    mode: computed_torque            # computed_torque | pd_gravity | pd
+    local_model: false               # true: evaluate A, B, C, g every period here
+    variant: full                    # model for local evaluation
+    constants: table_a3
+    stale_terms_s: 0.02              # older dynamics_terms are stale [s]
+    natural_frequency: [25.0, 25.0, 25.0, 40.0, 40.0, 40.0]   # [rad/s]
+    damping: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]
+    max_torque: [97.6, 186.4, 89.4, 24.2, 20.1, 21.3]        # [N m], Table 7
+    dac_bits: 12
+    dac_enabled: true
+    friction_compensation: true      # feedforward tau_c tanh(qd_ref / v) + b qd_ref, all modes
+    coulomb_friction: [6.3, 5.5, 2.6, 1.3, 1.0, 1.2]     # controller's estimate [N m], Table 7
+    viscous_friction: [2.0, 2.0, 1.0, 0.3, 0.3, 0.3]     # controller's estimate [N m s/rad]
+    friction_velocity: 0.02          # [rad/s]
+    joint_names: [joint_1, joint_2, joint_3, joint_4, joint_5, joint_6]
+    position_min_deg: [-160.0, -225.0, -45.0, -110.0, -100.0, -266.0]
+    position_max_deg: [160.0, 45.0, 225.0, 170.0, 100.0, 266.0]
+    max_velocity: [2.0, 2.0, 2.0, 4.0, 4.0, 4.0]              # [rad/s]
+    max_acceleration: [5.0, 5.0, 5.0, 10.0, 10.0, 10.0]       # [rad/s^2]
+    max_jerk: [30.0, 30.0, 30.0, 60.0, 60.0, 60.0]            # [rad/s^3]
+    max_points: 1000
+    nominal_configuration: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]     # [rad], for the PD gains
+    log_period_s: 5.0                # status line period [s]; 0: never

@@ -253,12 +253,12 @@ class RNE:
     def torque(self, q, qd, qdd) -> np.ndarray:
         """Gamma = A qdd + B [qd qd] + C [qd^2] + g, (6,) or (N, 6) [N m]."""
         out = np.empty(6)
-        try:  # fast path: three (6,) float64 arrays, checked inside the compiled code
-            bad = _torque_one(self.P, q, qd, qdd, self.gravity, out)
-        except TypeError:
-            bad = -1
-        if bad == 0:
-            return out
+        if getattr(q, 'ndim', 0) == 1:  # fast path: (6,) float64 arrays, checked when compiled
+            try:
+                if _torque_one(self.P, q, qd, qdd, self.gravity, out) == 0:
+                    return out
+            except TypeError:  # not float64 C-contiguous arrays: the general path below
+                pass
         (q, qd, qdd), batched = joint_arrays(q=q, qd=qd, qdd=qdd)
         if not batched:
             _torque_one(self.P, q, qd, qdd, self.gravity, out)

@@ -1,0 +1,112 @@
+"""
+``send_goal``: publish a joint-space goal (trajectory_msgs/JointTrajectory) to the servo,
+and optionally wait until the arm has settled.
+
+    send_goal --deg 45 -30 60 30 45 60 --time 2            # one point, reached at 2 s
+    send_goal --deg 45 -30 60 30 45 60 --time 2 \\
+              --deg 0 0 0 0 0 0 --time 4 --wait            # two points, then wait
+    send_goal --rad 0.1 0 0 0 0 0 --time 1 --wait --tolerance-deg 0.2
+
+Each ``--deg``/``--rad`` adds a point (six joint values) and each ``--time`` gives the
+time_from_start [s] of the point before it. With ``--wait`` it follows ``joint_states`` and
+``servo_node/error`` until the goal's last time has passed and every joint is within
+``--tolerance-deg`` of the reference and slower than ``--settle-speed-deg`` per second, then
+prints the final error per joint; it exits 1 if that does not happen within ``--timeout``
+seconds. It waits for the servo's subscription before publishing, so a goal is not lost.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+import numpy as np
+import rclpy
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
+
+from .arm_sim import JOINT_NAMES, STATE_QOS
+from .harness import trajectory_msg
+from .state_input import JointStateInput
+
+__all__ = ['main', 'parse_args']
+
+
+class _Points(argparse.Action):
+    def __call__(self, parser, ns, values, option_string=None):
+        vals = np.asarray(values, dtype=float)
+        if option_string == '--deg':
+            vals = np.deg2rad(vals)
+        ns.points.append(vals)
+
+
+def parse_args(argv):
+    ap = argparse.ArgumentParser(prog='send_goal', description=__doc__.split('\n\n')[0],
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument('--deg', nargs=6, type=float, action=_Points, metavar='Q',
+                    help='a point, six joint angles [deg]')  # fmt: skip
+    ap.add_argument('--rad', nargs=6, type=float, action=_Points, metavar='Q',
+                    help='a point, six joint angles [rad]')  # fmt: skip
+    ap.add_argument('--time', type=float, action='append', default=[], dest='times',
+                    help='time_from_start of the preceding point [s]')  # fmt: skip
+    ap.add_argument('--wait', action='store_true', help='wait until settled, print the error')
+    ap.add_argument('--tolerance-deg', type=float, default=0.5)
+    ap.add_argument('--settle-speed-deg', type=float, default=1.0)
+    ap.add_argument('--timeout', type=float, default=60.0, help='[s] of wall time')
+    ap.add_argument('--servo', default='servo_node', help='name of the servo node')
+    ap.set_defaults(points=[])
+    args, ros_args = ap.parse_known_args(argv)
+    if not args.points:
+        ap.error('give at least one point (--deg or --rad)')
+    if len(args.times) != len(args.points):
+        ap.error(f'{len(args.points)} point(s) but {len(args.times)} --time value(s)')
+    return args, ros_args
+
+
+def main(argv=None) -> int:
+    args, ros_args = parse_args(sys.argv[1:] if argv is None else argv)
+    rclpy.init(args=['send_goal', *ros_args])
+    node = Node('send_goal')
+    log = node.get_logger()
+    try:
+        pub = node.create_publisher(JointTrajectory, 'joint_trajectory', 10)
+        state = JointStateInput(JOINT_NAMES)
+        error = JointStateInput(JOINT_NAMES)
+        node.create_subscription(JointState, 'joint_states', state.accept, STATE_QOS)
+        node.create_subscription(JointState, f'/{args.servo}/error', error.accept, STATE_QOS)
+        deadline = time.monotonic() + args.timeout
+        while pub.get_subscription_count() == 0:
+            if time.monotonic() > deadline:
+                log.error('no subscriber on joint_trajectory (is servo_node running?)')
+                return 1
+            rclpy.spin_once(node, timeout_sec=0.05)
+        pub.publish(trajectory_msg(args.points, args.times))
+        log.info(f'sent a goal of {len(args.points)} point(s) over {args.times[-1]:g} s')
+        if not args.wait:
+            time.sleep(0.2)  # let the reliable writer deliver before the process ends
+            return 0
+        t_sent = time.monotonic()
+        tol = np.deg2rad(args.tolerance_deg)
+        speed = np.deg2rad(args.settle_speed_deg)
+        while time.monotonic() < deadline:
+            rclpy.spin_once(node, timeout_sec=0.05)
+            if time.monotonic() - t_sent < args.times[-1] or not (state.valid and error.valid):
+                continue
+            if np.all(np.abs(error.q) < tol) and np.all(np.abs(state.qd) < speed):
+                err = ' '.join(f'{x:+.4f}' for x in np.rad2deg(error.q))
+                print(f'settled: error [deg] {err}; position [deg] '
+                      + ' '.join(f'{x:.3f}' for x in np.rad2deg(state.q)))  # fmt: skip
+                return 0
+        log.error('the arm did not settle within the timeout')
+        return 1
+    except KeyboardInterrupt:
+        return 130
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    sys.exit(main())

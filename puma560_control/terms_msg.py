@@ -1,0 +1,104 @@
+"""
+The ``dynamics_terms`` message: A(q), B(q), C(q), g(q) and the configuration and time they
+were computed at, in one std_msgs/Float64MultiArray with labelled blocks.
+
+Layout (``layout.data_offset = 0``; ``layout.dim`` lists the blocks in order, each with its
+``label``, ``size`` = number of values and ``stride`` = offset of the block in ``data``):
+
+    label   size  content
+    stamp      1  time the configuration was measured [s] (the joint state's stamp)
+    q          6  configuration [rad]
+    A         36  kinetic energy matrix, row-major [kg m^2]
+    B         90  Coriolis matrix 6 x 15, row-major, columns in the [qd qd] order [kg m^2]
+    C         36  centrifugal matrix, row-major [kg m^2]
+    g          6  gravity torques [N m]
+
+:func:`pack_terms` and :func:`unpack_terms` are the one pair both ends use;
+:func:`check_terms` (pure numpy) is what the servo applies before trusting a message.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+__all__ = ['BLOCKS', 'DynamicsTerms', 'pack_terms', 'unpack_terms', 'check_terms']
+
+BLOCKS = (('stamp', 1), ('q', 6), ('A', 36), ('B', 90), ('C', 36), ('g', 6))
+_SIZE = sum(n for _, n in BLOCKS)
+
+
+@dataclass(frozen=True)
+class DynamicsTerms:
+    """Configuration-dependent terms: stamp [s], q (6,), A (6,6), B (6,15), C (6,6), g (6,)."""
+
+    stamp: float
+    q: np.ndarray
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    g: np.ndarray
+
+
+def check_terms(A, B, C, g, q, stamp) -> None:
+    """Raise ValueError unless the terms are finite, well shaped and A is symmetric PD."""
+    A, B, C, g, q = (np.asarray(x, dtype=float) for x in (A, B, C, g, q))
+    for name, x, shape in (('A', A, (6, 6)), ('B', B, (6, 15)), ('C', C, (6, 6)),
+                           ('g', g, (6,)), ('q', q, (6,))):  # fmt: skip
+        if x.shape != shape:
+            raise ValueError(f'{name} must have shape {shape}, got {x.shape}')
+        if not np.all(np.isfinite(x)):
+            raise ValueError(f'{name} contains NaN or infinite values')
+    if not np.isfinite(stamp):
+        raise ValueError('stamp must be finite')
+    scale = max(1.0, float(np.abs(A).max()))
+    if np.abs(A - A.T).max() > 1e-9 * scale:
+        raise ValueError('A is not symmetric')
+    try:
+        np.linalg.cholesky(A)
+    except np.linalg.LinAlgError:
+        raise ValueError('A is not positive definite') from None
+
+
+def pack_terms(A, B, C, g, q, stamp: float) -> Float64MultiArray:
+    """The message for terms computed at configuration q [rad] measured at ``stamp`` [s]."""
+    msg = Float64MultiArray()
+    offset = 0
+    for label, size in BLOCKS:
+        msg.layout.dim.append(MultiArrayDimension(label=label, size=size, stride=offset))
+        offset += size
+    msg.layout.data_offset = 0
+    data = np.concatenate([[float(stamp)], np.ravel(q), np.ravel(A), np.ravel(B), np.ravel(C),
+                           np.ravel(g)])  # fmt: skip
+    msg.data = data.tolist()
+    return msg
+
+
+def unpack_terms(msg: Float64MultiArray) -> DynamicsTerms:
+    """Parse and check a ``dynamics_terms`` message; ValueError with the reason if bad."""
+    dims = [(d.label, d.size, d.stride) for d in msg.layout.dim]
+    expected, offset = [], 0
+    for label, size in BLOCKS:
+        expected.append((label, size, offset))
+        offset += size
+    if dims != expected or msg.layout.data_offset != 0:
+        raise ValueError(f'unexpected layout {dims} (data_offset {msg.layout.data_offset}); '
+                         f'expected {expected}')  # fmt: skip
+    data = np.asarray(msg.data, dtype=float)
+    if data.shape != (_SIZE,):
+        raise ValueError(f'expected {_SIZE} values, got {data.shape[0]}')
+    parts = {}
+    for label, size, stride in expected:
+        parts[label] = data[stride:stride + size]
+    t = DynamicsTerms(
+        stamp=float(parts['stamp'][0]),
+        q=parts['q'].copy(),
+        A=parts['A'].reshape(6, 6).copy(),
+        B=parts['B'].reshape(6, 15).copy(),
+        C=parts['C'].reshape(6, 6).copy(),
+        g=parts['g'].copy(),
+    )
+    check_terms(t.A, t.B, t.C, t.g, t.q, t.stamp)
+    return t

@@ -1,0 +1,120 @@
+"""
+Node-level tests (rclpy, private Context, parameter_overrides): the shipped configuration,
+parameter validation, the dynamics_terms message, and what the nodes publish.
+"""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rclpy
+import yaml
+from rclpy.context import Context
+from rclpy.parameter import Parameter
+from std_msgs.msg import Float64MultiArray
+
+from puma560_control import arm_sim, dynamics_node, servo_node
+from puma560_control.harness import LockstepLoop
+from puma560_control.terms_msg import pack_terms, unpack_terms
+from puma560_dynamics import ExplicitModel
+
+CONFIG = yaml.safe_load((Path(__file__).resolve().parents[1] / 'config' / 'puma560.yaml')
+                        .read_text())  # fmt: skip
+NODES = {'arm_sim': arm_sim.ArmSim, 'dynamics_node': dynamics_node.DynamicsNode,
+         'servo_node': servo_node.ServoNode}  # fmt: skip
+DECLARED = {'arm_sim': arm_sim.PARAMS, 'dynamics_node': dynamics_node.PARAMS,
+            'servo_node': servo_node.PARAMS}  # fmt: skip
+
+
+@pytest.fixture
+def context():
+    ctx = Context()
+    rclpy.init(context=ctx)
+    yield ctx
+    rclpy.try_shutdown(context=ctx)
+
+
+@pytest.mark.parametrize('name', NODES)
+def test_config_lists_every_declared_parameter(name):
+    assert set(CONFIG[name]['ros__parameters']) == {p.name for p in DECLARED[name]}
+
+
+@pytest.mark.parametrize('name', NODES)
+def test_nodes_start_with_the_shipped_config(context, name):
+    values = CONFIG[name]['ros__parameters']
+    node = NODES[name](context=context,
+                       parameter_overrides=[Parameter(k, value=v) for k, v in values.items()])
+    try:
+        for p in DECLARED[name]:
+            assert node.describe_parameter(p.name).description == p.description
+    finally:
+        node.destroy_node()
+
+
+@pytest.mark.parametrize('name, key, value, reason', [
+    ('servo_node', 'rate_hz', -1.0, 'must be > 0'),
+    ('servo_node', 'natural_frequency', [10.0] * 5, 'needs 6 values'),
+    ('servo_node', 'damping', [1.0, 1.0, 1.0, 1.0, 1.0, -1.0], 'must be > 0'),
+    ('servo_node', 'mode', 'fast', 'must be one of'),
+    ('servo_node', 'max_torque', 'lots', 'expected a list of numbers'),
+    ('dynamics_node', 'variant', 'quick', 'must be one of'),
+    ('dynamics_node', 'rate_hz', 0.0, 'must be > 0'),
+    ('arm_sim', 'publish_rate_hz', 'fast', 'expected a number'),
+    ('arm_sim', 'viscous_friction', [1.0] * 7, 'needs 6 values'),
+    ('arm_sim', 'payload_mass', -2.0, 'must be >= 0'),
+])  # fmt: skip
+def test_bad_parameters_are_named(context, name, key, value, reason):
+    with pytest.raises(ValueError, match=rf'{name}\.{key}: {reason}'):
+        NODES[name](context=context, parameter_overrides=[Parameter(key, value=value)])
+
+
+def test_terms_message_round_trip():
+    m = ExplicitModel()
+    q = np.array([0.1, -0.4, 0.7, 0.2, -0.3, 0.5])
+    A, B, C, g = m.terms(q)
+    t = unpack_terms(pack_terms(A, B, C, g, q, 12.345))
+    assert t.stamp == 12.345
+    for got, want in ((t.A, A), (t.B, B), (t.C, C), (t.g, g), (t.q, q)):
+        np.testing.assert_array_equal(got, want)
+
+
+def _corrupt(change):
+    m = ExplicitModel()
+    q = np.zeros(6)
+    A, B, C, g = m.terms(q)
+    args = {'A': A.copy(), 'B': B, 'C': C, 'g': g.copy(), 'q': q}
+    change(args)
+    return pack_terms(args['A'], args['B'], args['C'], args['g'], args['q'], 1.0)
+
+
+@pytest.mark.parametrize('change, reason', [
+    (lambda a: a['A'].__setitem__((0, 1), a['A'][0, 1] + 0.1), 'not symmetric'),
+    (lambda a: a['A'].__setitem__((2, 2), -5.0), 'not positive definite'),
+    (lambda a: a['g'].__setitem__(3, np.nan), 'g contains NaN'),
+])  # fmt: skip
+def test_terms_message_rejects_bad_contents(change, reason):
+    with pytest.raises(ValueError, match=reason):
+        unpack_terms(_corrupt(change))
+
+
+def test_terms_message_rejects_bad_layout():
+    msg = _corrupt(lambda a: None)
+    msg.layout.dim[2].label = 'M'
+    with pytest.raises(ValueError, match='unexpected layout'):
+        unpack_terms(msg)
+    short = Float64MultiArray(layout=_corrupt(lambda a: None).layout, data=[0.0] * 10)
+    with pytest.raises(ValueError, match='expected 175 values'):
+        unpack_terms(short)
+
+
+def test_dynamics_node_publishes_the_model_at_the_measured_state():
+    with LockstepLoop() as loop:
+        loop.run_until(0.05)
+        t = loop.servo.terms
+        assert t is not None
+        assert t.stamp <= loop.time
+        A, B, C, g = ExplicitModel('full', 'table_a3').terms(t.q)
+        for got, want in ((t.A, A), (t.B, B), (t.C, C), (t.g, g)):
+            np.testing.assert_array_equal(got, want)
+        # 250 Hz on a 1000 Hz state stream: every fourth state
+        assert loop.dynamics.published == pytest.approx(loop.time * 250, abs=2)
