@@ -1,0 +1,18 @@
+"""Print the README's parameter tables from the nodes' declarations (keeps them true)."""
+
+import numpy as np
+
+from puma560_control import arm_sim, dynamics_node, servo_node
+
+
+def fmt(d) -> str:
+    if isinstance(d, (list, tuple, np.ndarray)):
+        return '[' + ', '.join(x if isinstance(x, str) else f'{x:g}' for x in d) + ']'
+    return str(d).lower() if isinstance(d, bool) else str(d)
+
+
+for name, mod in (('arm_sim', arm_sim), ('dynamics_node', dynamics_node),
+                  ('servo_node', servo_node)):
+    print(f'\n#### `{name}` parameters\n\n| parameter | default | description |\n|---|---|---|')
+    for p in mod.PARAMS:
+        print(f'| `{p.name}` | `{fmt(p.default)}` | {p.description} |')
