@@ -68,3 +68,26 @@ def check_joint_arrays(q, qd, qdd):
         if not np.isfinite(qdd[i]):
             return 3
     return 0
+
+
+@kernel
+def first_bad_row(Q):
+    """Index of the first row of Q (N, 6) with a NaN or inf, or -1."""
+    for n in range(Q.shape[0]):
+        for i in range(6):
+            if not np.isfinite(Q[n, i]):
+                return n
+    return -1
+
+
+def as_batch(q, name: str = 'q') -> tuple[np.ndarray, bool]:
+    """
+    q as an (N, 6) float64 C-contiguous array (a view when it already is one) and whether
+    it was batched. Shapes and types are checked here; finiteness is left to the compiled
+    kernel (:func:`first_bad_row`), whose caller then reports with :func:`joint_array`.
+    """
+    if (type(q) is np.ndarray and q.dtype == np.float64 and q.shape[-1:] == (6,)
+            and q.ndim <= 2 and q.flags.c_contiguous):
+        return q.reshape(-1, 6), q.ndim == 2
+    a, batched = joint_array(q, name)
+    return a.reshape(-1, 6), batched

@@ -16,7 +16,7 @@ from numba import njit
 
 from . import _tables as T
 from ._eq1 import torque_abbreviated, torque_full
-from ._inputs import check_joint_arrays, joint_array, joint_arrays
+from ._inputs import as_batch, check_joint_arrays, first_bad_row, joint_array, joint_arrays
 from ._jit import kernel
 from .constants import (
     Constants,
@@ -79,6 +79,9 @@ def _torque_from_elements(variant, a, b, c, gr, qd, qdd):
 
 @njit(cache=True)
 def _terms_many(variant, kv, Q, A, B, C, g):
+    bad = first_bad_row(Q)
+    if bad >= 0:
+        return bad
     k = constants_from_array(kv)
     for n in range(Q.shape[0]):
         a, b, c, gr = _elements(variant, k, Q[n, 1], Q[n, 2], Q[n, 3], Q[n, 4])
@@ -94,10 +97,14 @@ def _terms_many(variant, kv, Q, A, B, C, g):
             for j in range(6):
                 C[n, i, j] = c[6 * i + j]
             g[n, i] = gr[i]
+    return -1
 
 
 @njit(cache=True)
 def _A_many(variant, kv, Q, A):
+    bad = first_bad_row(Q)
+    if bad >= 0:
+        return bad
     k = constants_from_array(kv)
     for n in range(Q.shape[0]):
         t = trig(Q[n, 1], Q[n, 2], Q[n, 3], Q[n, 4])
@@ -108,16 +115,21 @@ def _A_many(variant, kv, Q, A):
                 A[n, i, j] = a[m]
                 A[n, j, i] = a[m]
                 m += 1
+    return -1
 
 
 @njit(cache=True)
 def _g_many(variant, kv, Q, g):
+    bad = first_bad_row(Q)
+    if bad >= 0:
+        return bad
     k = constants_from_array(kv)
     for n in range(Q.shape[0]):
         t = trig(Q[n, 1], Q[n, 2], Q[n, 3], Q[n, 4])
         gr = T.g_full(k, t) if variant == 0 else T.g_abbrev(k, t)
         for i in range(6):
             g[n, i] = gr[i]
+    return -1
 
 
 _SIG1 = 'int64(int64, float64[::1], float64[::1], float64[::1], float64[::1], float64[::1])'
@@ -210,14 +222,14 @@ class ExplicitModel:
 
     def terms(self, q) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(A, B, C, g) at q, each with a leading batch axis if q is (N, 6)."""
-        q, batched = joint_array(q, 'q')
-        Q = q.reshape(-1, 6)
+        Q, batched = as_batch(q)
         n = Q.shape[0]
         A = np.empty((n, 6, 6))
         B = np.empty((n, 6, 15))
         C = np.empty((n, 6, 6))
         g = np.empty((n, 6))
-        _terms_many(self._v, self._kv, Q, A, B, C, g)
+        if _terms_many(self._v, self._kv, Q, A, B, C, g) >= 0:
+            joint_array(q, 'q')  # raises with the reason
         if batched:
             return A, B, C, g
         return A[0], B[0], C[0], g[0]
@@ -225,10 +237,10 @@ class ExplicitModel:
     def A(self, q) -> np.ndarray:
         """Kinetic energy matrix (Table A4), motor inertia on the diagonal: (6, 6) or
         (N, 6, 6) [kg m^2], symmetric positive definite."""
-        q, batched = joint_array(q, 'q')
-        Q = q.reshape(-1, 6)
+        Q, batched = as_batch(q)
         A = np.empty((Q.shape[0], 6, 6))
-        _A_many(self._v, self._kv, Q, A)
+        if _A_many(self._v, self._kv, Q, A) >= 0:
+            joint_array(q, 'q')  # raises with the reason
         return A if batched else A[0]
 
     def B(self, q) -> np.ndarray:
@@ -243,10 +255,10 @@ class ExplicitModel:
 
     def g(self, q) -> np.ndarray:
         """Gravity torques (Table A7): (6,) or (N, 6) [N m], the torque holding the arm still."""
-        q, batched = joint_array(q, 'q')
-        Q = q.reshape(-1, 6)
+        Q, batched = as_batch(q)
         g = np.empty((Q.shape[0], 6))
-        _g_many(self._v, self._kv, Q, g)
+        if _g_many(self._v, self._kv, Q, g) >= 0:
+            joint_array(q, 'q')  # raises with the reason
         return g if batched else g[0]
 
     # -- operation counts (Tables 1 and 3) -----------------------------------------------
