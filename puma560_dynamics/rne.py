@@ -72,6 +72,8 @@ def rne_torque_kernel(P, q, qd, qdd, grav):
     az = grav
     Fs = []
     Ns = []
+    sines = []
+    cosines = []
     for i in range(6):
         ca = P[i, 0]
         sa = P[i, 1]
@@ -79,6 +81,8 @@ def rne_torque_kernel(P, q, qd, qdd, grav):
         d = P[i, 3]
         st = np.sin(q[i])
         ct = np.cos(q[i])
+        sines.append(st)
+        cosines.append(ct)
         # P_i: origin of frame i in frame i-1 = (a_{i-1}, -s alpha d_i, c alpha d_i).
         px = a
         py = -sa * d
@@ -150,8 +154,8 @@ def rne_torque_kernel(P, q, qd, qdd, grav):
         sa = P[i + 1, 1]
         a = P[i + 1, 2]
         d = P[i + 1, 3]
-        st = np.sin(q[i + 1])
-        ct = np.cos(q[i + 1])
+        st = sines[i + 1]
+        ct = cosines[i + 1]
         tx = ct * fx - st * fy
         ty = st * fx + ct * fy
         gfx = tx
