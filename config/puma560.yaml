@@ -37,6 +37,8 @@ servo_node:
     variant: full                    # model for local evaluation
     constants: table_a3
     stale_terms_s: 0.02              # older dynamics_terms are stale [s]
+    state_timeout_s: 0.5             # no valid joint_states this long (steady clock): lost [s]
+    hold_gravity_s: 1.0              # lost: hold the last gravity torque, then zero [s]
     natural_frequency: [25.0, 25.0, 25.0, 40.0, 40.0, 40.0]   # [rad/s]
     damping: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]
     max_torque: [97.6, 186.4, 89.4, 24.2, 20.1, 21.3]        # [N m], Table 7

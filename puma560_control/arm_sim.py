@@ -20,12 +20,21 @@ Clock modes (parameter ``clock_mode``):
 Brakes: engaged at start-up (the arm is locked, zero velocity) until the first valid
 command arrives, and again whenever no valid command has arrived for ``brake_timeout_s`` of
 simulated time, until the next valid command.
-Invalid commands (wrong length, NaN/inf) are rejected with a throttled log; the last valid
-command stays held.
+Invalid commands (wrong length, NaN/inf: :func:`validation.check_effort_command`) are
+rejected with a log throttled per reason (:class:`validation.RejectionLog`); the last valid
+command stays held, and they do not count as commands for the brake timeout (nor, in
+lockstep, for advancing).
 
-QoS: ``joint_states`` and ``effort_commands`` are reliable, depth 1: consumers want only
-the newest sample, and in lockstep a lost sample would cost a timeout. ``/clock`` is
-reliable depth 1 (rclpy's best-effort clock subscription accepts it).
+QoS: ``joint_states`` is published reliable, depth 1 (:data:`STATE_QOS`): consumers want
+only the newest sample. A node triggered by a timer subscribes to its inputs the same way
+(the newest wins; a queue would only add latency). A node triggered by ``joint_state``
+(the lockstep choice: one state per period, the arm waits for the answer) subscribes
+reliable, depth 10 (:data:`INPUT_QOS`): it handles every message in order anyway, and a
+burst of messages from another publisher (bad ones included) cannot push a valid sample
+out of the queue before it was checked. ``effort_commands`` is depth 1 in both modes: the
+newest command wins, and in lockstep (one period per command) an older pending command must
+never be applied late. ``/clock`` is reliable depth 1 (rclpy's best-effort clock
+subscription accepts it).
 """
 
 from __future__ import annotations
@@ -46,11 +55,13 @@ from puma560_dynamics.parameters import BREAKAWAY_TORQUE
 from .node_params import Param, declare_parameters, length, non_negative, one_of, positive
 from .plant import Plant, PlantConfig, plant_parameters
 from .runner import run
+from .validation import RejectionLog, check_effort_command
 
-__all__ = ['ArmSim', 'main', 'JOINT_NAMES', 'STATE_QOS']
+__all__ = ['ArmSim', 'main', 'JOINT_NAMES', 'STATE_QOS', 'INPUT_QOS']
 
 JOINT_NAMES = [f'joint_{i}' for i in range(1, 7)]
-STATE_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+STATE_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)  # publishers
+INPUT_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)  # see the docstring
 
 PARAMS = [
     Param('joint_names', JOINT_NAMES, 'names of joints 1..6 in joint_states', 'strs',
@@ -105,7 +116,7 @@ class ArmSim(Node):
         self.last_command_time = 0.0  # simulated time of the last valid command
         self.braking = True  # as on a real PUMA: brakes on until the controller commands
         self.steps = 0
-        self.rejected = 0
+        self.rejections = RejectionLog(self.get_logger().warn)
         self.timeouts = 0
         self._pending = False  # lockstep: a command arrived for the current period
         self._published_wall = time.monotonic()
@@ -116,7 +127,7 @@ class ArmSim(Node):
         if self.lockstep:
             self.clock_pub = self.create_publisher(Clock, '/clock', STATE_QOS)
             self.create_timer(min(self.lockstep_timeout / 4, 0.01), self._on_watchdog)
-            self._publish()
+            self.publish_state()
         else:
             self.create_timer(self.dt, self._on_tick)
         self.get_logger().info(
@@ -126,13 +137,11 @@ class ArmSim(Node):
 
     # -- commands ----------------------------------------------------------------------
     def _on_command(self, msg: Float64MultiArray) -> None:
-        data = np.asarray(msg.data, dtype=float)
-        if data.shape != (6,) or not np.all(np.isfinite(data)):
-            self.rejected += 1
-            reason = (f'{data.shape[0]} values, expected 6' if data.shape != (6,)
-                      else 'NaN or infinite values')  # fmt: skip
-            self.get_logger().warn(f'effort_commands rejected ({reason}); holding the last '
-                                   'valid command', throttle_duration_sec=1.0)  # fmt: skip
+        try:
+            data = check_effort_command(msg.data)
+        except ValueError as exc:
+            self.rejections.reject('effort_commands', str(exc),
+                                   '; holding the last valid command')  # fmt: skip
             return
         self.command = data
         self.last_command_time = self.plant.time
@@ -142,20 +151,28 @@ class ArmSim(Node):
         if self.lockstep:
             self._advance()
 
+    @property
+    def rejected(self) -> int:
+        """Effort commands rejected so far."""
+        return self.rejections.total('effort_commands')
+
     # -- time --------------------------------------------------------------------------
     def _advance(self) -> None:
         """One period with the held command (or the brakes), then publish."""
         if (self.brake_timeout > 0 and not self.braking
                 and self.plant.time - self.last_command_time > self.brake_timeout):
             self.braking = True
-            self.get_logger().error(f'no valid effort command for {self.brake_timeout:g} s: '
-                                    'brakes engaged')  # fmt: skip
+            speed = float(np.abs(self.plant.qd).max())
+            self.get_logger().error(
+                f'no valid effort command for {self.brake_timeout:g} s (last at t = '
+                f'{self.last_command_time:.3f} s): brakes engaged at t = {self.plant.time:.3f} '
+                f's, max |qd| {speed:.3g} rad/s')
         if self.braking:
             self.plant.hold(self.dt)
         else:
             self.plant.step(self.command, self.dt)
         self.steps += 1
-        self._publish()
+        self.publish_state()
 
     def _on_tick(self) -> None:
         self._advance()
@@ -171,7 +188,9 @@ class ArmSim(Node):
     def sim_time(self) -> Time:
         return Time(nanoseconds=round(self.plant.time * 1e9))
 
-    def _publish(self) -> None:
+    def publish_state(self) -> None:
+        """Publish the current state (and in lockstep /clock); the harness calls it to
+        (re)start a lockstep loop without waiting for the timeout."""
         if self.lockstep:
             stamp = self.sim_time().to_msg()
             self.clock_pub.publish(Clock(clock=stamp))

@@ -6,10 +6,14 @@ than velocity and acceleration, so the terms that depend only on q are computed 
 ``rate_hz`` (default 250, once per four servo periods) while the servo multiplies them by the
 velocities and accelerations at its own, faster rate.
 
-Subscribes ``joint_states`` (sensor_msgs/JointState; names in any order). Publishes
-``dynamics_terms`` (std_msgs/Float64MultiArray, layout in :mod:`puma560_control.terms_msg`:
-the terms with the configuration and the stamp of the joint state they were computed at),
-reliable, depth 1: the servo needs only the newest, and must not lose it.
+Subscribes ``joint_states`` (sensor_msgs/JointState; names in any order, mapped; reliable,
+depth 1 with the timer trigger, 10 with the joint_state trigger: :mod:`arm_sim`'s QoS). A
+bad state (NaN/inf, wrong lengths, missing, duplicate or unknown names, a stamp going
+backwards) is rejected with a log throttled per reason and changes nothing: the terms keep
+being computed at the last valid state.
+Publishes ``dynamics_terms`` (std_msgs/Float64MultiArray, layout in
+:mod:`puma560_control.terms_msg`: the terms with the configuration and the stamp of the
+joint state they were computed at), reliable, depth 1: the servo needs only the newest.
 
 Triggers (parameter ``trigger``): ``timer`` evaluates on a timer at ``rate_hz`` (ROS time,
 so simulated time with ``use_sim_time``); ``joint_state`` evaluates on the arrival of the
@@ -28,11 +32,12 @@ from std_msgs.msg import Float64MultiArray
 
 from puma560_dynamics import ExplicitModel
 
-from .arm_sim import JOINT_NAMES, STATE_QOS
+from .arm_sim import INPUT_QOS, JOINT_NAMES, STATE_QOS
 from .node_params import Param, declare_parameters, length, one_of, positive
 from .runner import run
-from .state_input import JointStateInput
+from .state_input import JointStateInput, next_due
 from .terms_msg import pack_terms
+from .validation import RejectionLog
 
 __all__ = ['DynamicsNode', 'main', 'PARAMS']
 
@@ -58,11 +63,13 @@ class DynamicsNode(Node):
         self.model = ExplicitModel(p['variant'], p['constants'])
         self.period = 1.0 / p['rate_hz']
         self.state = JointStateInput(p['joint_names'])
+        self.rejections = RejectionLog(self.get_logger().warn)
         self.published = 0
         self._next_due: float | None = None
         self.pub = self.create_publisher(Float64MultiArray, 'dynamics_terms', STATE_QOS)
-        self.create_subscription(JointState, 'joint_states', self._on_state, STATE_QOS)
         self.by_state = p['trigger'] == 'joint_state'
+        self.create_subscription(JointState, 'joint_states', self._on_state,
+                                 INPUT_QOS if self.by_state else STATE_QOS)  # fmt: skip
         if not self.by_state:
             self.create_timer(self.period, self._evaluate)
         self.model.terms(np.zeros(6))  # compile before the first period
@@ -70,18 +77,21 @@ class DynamicsNode(Node):
                                f'({p["trigger"]})')  # fmt: skip
 
     def _on_state(self, msg: JointState) -> None:
+        restarts = self.state.restarts
         reason = self.state.accept(msg)
         if reason:
-            self.get_logger().warn(f'joint_states rejected: {reason}', throttle_duration_sec=1.0)
+            self.rejections.reject('joint_states', reason)
             return
+        if self.state.restarts != restarts:
+            self._next_due = None
+            self.get_logger().warn('joint_states: no valid state for '
+                                   f'{self.state.restart_after_s:g} s, then an older stamp: '
+                                   'taking the stream as restarted')  # fmt: skip
         if self.by_state:
             t = self.state.stamp
             if self._next_due is None or t >= self._next_due - 1e-9:
                 self._evaluate()
-                due = self._next_due if self._next_due is not None else t
-                while due <= t + 1e-9:
-                    due += self.period
-                self._next_due = due
+                self._next_due = next_due(self._next_due, t, self.period)
 
     def _evaluate(self) -> None:
         if not self.state.valid:

@@ -9,21 +9,35 @@ and ``servo_node`` on one executor with a private rclpy Context, for tests and b
 
 The nodes talk over DDS exactly as in separate processes; only the executor is shared.
 The arm advances one period when the servo's command arrives, so results do not depend on
-the machine's speed or load.
+the machine's speed or load. The loop starts as soon as the nodes have discovered each
+other (the arm re-sends its first state then, rather than waiting for its timeout).
+
+Fault injection (test/test_robustness.py): :meth:`LockstepLoop.publish` sends any message
+on any topic from the ``client`` node, :meth:`LockstepLoop.messages` records a topic,
+:attr:`LockstepLoop.logs` collects every node's log lines from ``/rosout``;
+:meth:`stop_servo` / :meth:`start_servo` destroy and re-create the servo,
+:meth:`remove_dynamics` / :meth:`add_dynamics` the dynamics node, and :meth:`pause_arm` /
+:meth:`resume_arm` freeze the arm (taken off the executor: no state, no time) and bring it
+back, re-sending its current state.
 """
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import rclpy
 from builtin_interfaces.msg import Duration
+from rcl_interfaces.msg import Log
 from rclpy.context import Context
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Empty
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from .arm_sim import JOINT_NAMES, ArmSim
+from .arm_sim import INPUT_QOS, JOINT_NAMES, ArmSim
 from .dynamics_node import DynamicsNode
 from .servo_node import ServoNode
 
@@ -61,30 +75,77 @@ def _overrides(d: dict | None) -> list[Parameter]:
 
 class LockstepLoop:
     """The three nodes in lockstep (module docstring). ``dynamics=False`` leaves the
-    dynamics node out (for ``local_model`` servos or fault tests)."""
+    dynamics node out (for ``local_model`` servos or fault tests), ``servo=False`` the
+    servo (the test then commands the arm itself)."""
 
-    def __init__(self, arm: dict | None = None, servo: dict | None = None,
+    def __init__(self, arm: dict | None = None, servo: dict | None | bool = None,
                  dynamics: dict | None | bool = None):  # fmt: skip
         self.context = Context()
         rclpy.init(context=self.context)
         try:
             arm_p = {'clock_mode': 'lockstep', 'lockstep_timeout_s': 1.0, **(arm or {})}
-            servo_p = {'trigger': 'joint_state', 'log_period_s': 0.0, **(servo or {})}
-            self.arm = ArmSim(context=self.context, parameter_overrides=_overrides(arm_p))
-            self.servo = ServoNode(context=self.context,
-                                   parameter_overrides=_overrides(servo_p))  # fmt: skip
-            self.servo.record = []
-            self.dynamics = None
+            # In lockstep a wall-time gap between states is the machine being slow, not a
+            # lost sensor: the servo's state timeout is as long as the arm's.
+            self.servo_params = {'trigger': 'joint_state', 'log_period_s': 0.0,
+                                 'state_timeout_s': 1.0,
+                                 **(servo if isinstance(servo, dict) else {})}  # fmt: skip
+            self.logs: list[tuple[str, int, str]] = []  # (node, level, text) from /rosout
+            self.servo_records: list[list] = []  # records of servos stopped by stop_servo
+            self._publishers = {}
             self.executor = EventsExecutor(context=self.context)
+            self.client = Node('goal_sender', context=self.context)
+            rosout_qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+            self.client.create_subscription(Log, '/rosout', self._on_log, rosout_qos)
+            self.goal_pub = self.client.create_publisher(JointTrajectory, 'joint_trajectory', 10)
+            self._drained = 0
+            self._drain_pub = self.client.create_publisher(Empty, '~/drain', 10)
+            self.client.create_subscription(Empty, '~/drain', self._on_drain, 10)
+            self.executor.add_node(self.client)
+            self.arm = ArmSim(context=self.context, parameter_overrides=_overrides(arm_p))
+            self.executor.add_node(self.arm)
+            self.servo = None
+            if servo is not False:
+                self.start_servo(wait=False)
+            self.dynamics = None
             if dynamics is not False:
                 self.add_dynamics(dynamics if isinstance(dynamics, dict) else None)
-            self.client = Node('goal_sender', context=self.context)
-            self.goal_pub = self.client.create_publisher(JointTrajectory, 'joint_trajectory', 10)
-            for node in (self.arm, self.servo, self.client):
-                self.executor.add_node(node)
+            self._start()
         except BaseException:
             self.close()
             raise
+
+    def _on_drain(self, _msg) -> None:
+        self._drained += 1
+
+    def _on_log(self, msg: Log) -> None:
+        self.logs.append((msg.name, int(msg.level), msg.msg))
+
+    def log_lines(self, node: str, contains: str = '') -> list[str]:
+        """Log lines of ``node`` (its name, e.g. 'servo_node') containing ``contains``."""
+        return [text for name, _, text in self.logs if name == node and contains in text]
+
+    def _start(self, wall_timeout: float = 10.0) -> None:
+        """Wait until the nodes are matched, then have the arm (re-)send its first state."""
+        def matched():
+            ok = self.arm.state_pub.get_subscription_count() >= (
+                (self.servo is not None) + (self.dynamics is not None))
+            if self.servo is not None:
+                ok = ok and self.servo.cmd_pub.get_subscription_count() >= 1
+                if self.dynamics is not None:
+                    ok = ok and self.dynamics.pub.get_subscription_count() >= 1
+            return ok
+
+        self.spin_until(matched, wall_timeout)
+        if self.arm.steps == 0 and (self.servo is None or self.servo.stats['periods'] == 0):
+            self.arm.publish_state()
+
+    def _take_off(self, node: Node) -> None:
+        """Take a node off the executor for good. Events it had queued still run (on the
+        live node): spin until a marker published now has come through, after them."""
+        self.executor.remove_node(node)
+        n = self._drained
+        self._drain_pub.publish(Empty())
+        self.spin_until(lambda: self._drained > n, 10.0)
 
     def add_dynamics(self, params: dict | None = None) -> DynamicsNode:
         p = {'trigger': 'joint_state', **(params or {})}
@@ -94,9 +155,65 @@ class LockstepLoop:
 
     def remove_dynamics(self) -> None:
         if self.dynamics is not None:
-            self.executor.remove_node(self.dynamics)
+            self._take_off(self.dynamics)
             self.dynamics.destroy_node()
             self.dynamics = None
+
+    def start_servo(self, params: dict | None = None, wait: bool = True) -> ServoNode:
+        """Create a servo (the loop's parameters, updated by ``params``) and spin until it
+        is matched with the arm. The arm is not re-sent its state: the new servo takes over
+        at the arm's next state (its lockstep timeout, if nobody else commands it)."""
+        if self.servo is not None:
+            raise RuntimeError('a servo is running: stop_servo() first')
+        self.servo_params.update(params or {})
+        self.servo = ServoNode(context=self.context,
+                               parameter_overrides=_overrides(self.servo_params))  # fmt: skip
+        self.servo.record = []
+        self.executor.add_node(self.servo)
+        if wait:
+            self.spin_until(lambda: self.servo.cmd_pub.get_subscription_count() >= 1, 10.0)
+        return self.servo
+
+    def stop_servo(self) -> None:
+        """Destroy the servo (as if its process died); its record goes to servo_records."""
+        if self.servo is not None:
+            self._take_off(self.servo)
+            self.servo_records.append(self.servo.record)
+            self.servo.destroy_node()
+            self.servo = None
+
+    def pause_arm(self) -> None:
+        """Freeze the arm: off the executor, it neither receives nor publishes, and
+        simulated time stands still (its joint_states stop). Taken off right after one of
+        its periods, when no event of its own is queued."""
+        steps = self.arm.steps
+        self.spin_until(lambda: self.arm.steps != steps, 10.0)
+        self._take_off(self.arm)
+
+    def resume_arm(self) -> None:
+        """Put the arm back and have it re-send its current state."""
+        self.executor.add_node(self.arm)
+        self.arm.publish_state()
+
+    def publish(self, topic: str, msg, wall_timeout: float = 10.0) -> None:
+        """Publish ``msg`` on ``topic`` from the client node (reliable, depth 10), once a
+        subscriber is matched (the first time, this spins the loop until then)."""
+        key = (topic, type(msg))
+        pub = self._publishers.get(key)
+        if pub is None:
+            pub = self.client.create_publisher(type(msg), topic, INPUT_QOS)
+            self._publishers[key] = pub
+            self.spin_until(lambda: pub.get_subscription_count() > 0, wall_timeout)
+        pub.publish(msg)
+
+    def messages(self, topic: str, msg_type) -> list:
+        """A list that fills with (steady time [s], message) of every message on topic."""
+        out = []
+        self.client.create_subscription(msg_type, topic,
+                                        lambda m: out.append((time.monotonic(), m)),
+                                        QoSProfile(depth=1000,
+                                                   reliability=ReliabilityPolicy.RELIABLE))
+        return out
 
     @property
     def time(self) -> float:
@@ -104,14 +221,18 @@ class LockstepLoop:
         return self.arm.plant.time
 
     def spin_until(self, predicate, wall_timeout: float = 60.0) -> None:
-        import time
-
         deadline = time.monotonic() + wall_timeout
         while not predicate():
             if time.monotonic() > deadline:
                 raise TimeoutError(f'condition not met within {wall_timeout} s of wall time '
                                    f'(simulated time {self.time:.3f} s)')  # fmt: skip
             self.executor.spin_once(timeout_sec=0.05)
+
+    def spin_for(self, wall_s: float) -> None:
+        """Spin for wall_s [s] of wall time (for steady-clock behaviour, e.g. timeouts)."""
+        end = time.monotonic() + wall_s
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=min(0.01, max(end - time.monotonic(), 0.0)))
 
     def run_until(self, t: float, wall_timeout: float = 120.0) -> None:
         """Spin until the simulated time reaches t [s]."""
@@ -129,9 +250,11 @@ class LockstepLoop:
     def send_goal(self, points, times, degrees: bool = False) -> str:
         return self.send(trajectory_msg(points, times, degrees=degrees))
 
-    def record(self) -> dict[str, np.ndarray]:
-        """Per servo period: t (N,), q, qd, q_ref, qd_ref, qdd_ref, command (N, 6)."""
-        rows = self.servo.record
+    def record(self, rows: list | None = None) -> dict[str, np.ndarray]:
+        """Per servo period: t (N,), q, qd, q_ref, qd_ref, qdd_ref, command (N, 6); of the
+        running servo, or of ``rows`` (e.g. one of ``servo_records``)."""
+        if rows is None:
+            rows = self.servo.record if self.servo is not None else []
         keys = ('t', 'q', 'qd', 'q_ref', 'qd_ref', 'qdd_ref', 'command')
         if not rows:
             return {k: np.empty((0,) if k == 't' else (0, 6)) for k in keys}
@@ -141,7 +264,7 @@ class LockstepLoop:
         ex = getattr(self, 'executor', None)
         if ex is not None:
             ex.shutdown()
-        for name in ('client', 'dynamics', 'servo', 'arm'):
+        for name in ('dynamics', 'servo', 'arm', 'client'):
             node = getattr(self, name, None)
             if node is not None:
                 node.destroy_node()

@@ -12,7 +12,8 @@ time_from_start [s] of the point before it. With ``--wait`` it follows ``joint_s
 ``servo_node/error`` until the goal's last time has passed and every joint is within
 ``--tolerance-deg`` of the reference and slower than ``--settle-speed-deg`` per second, then
 prints the final error per joint; it exits 1 if that does not happen within ``--timeout``
-seconds. It waits for the servo's subscription before publishing, so a goal is not lost.
+seconds. Before publishing it waits until the servo subscribes and runs its loop (its
+``~/error`` flows), so a goal is neither lost nor rejected for want of a joint state.
 """
 
 from __future__ import annotations
@@ -77,9 +78,12 @@ def main(argv=None) -> int:
         node.create_subscription(JointState, 'joint_states', state.accept, STATE_QOS)
         node.create_subscription(JointState, f'/{args.servo}/error', error.accept, STATE_QOS)
         deadline = time.monotonic() + args.timeout
-        while pub.get_subscription_count() == 0:
+        # The servo rejects a goal before it has a joint state: wait until it subscribes
+        # and runs its loop (it publishes ~/error only then).
+        while pub.get_subscription_count() == 0 or not error.valid:
             if time.monotonic() > deadline:
-                log.error('no subscriber on joint_trajectory (is servo_node running?)')
+                log.error(f'timed out waiting for {args.servo} to subscribe and run its '
+                          'loop (are arm_sim and servo_node running?)')
                 return 1
             rclpy.spin_once(node, timeout_sec=0.05)
         pub.publish(trajectory_msg(args.points, args.times))

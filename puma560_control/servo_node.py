@@ -22,11 +22,55 @@ Each period (``rate_hz``, default 1000):
 
 Goals arrive on ``joint_trajectory`` (trajectory_msgs/JointTrajectory) with
 joint_trajectory_controller's semantics (:mod:`puma560_control.trajectory`): joint names in
-any order, all six, checked points; a rejected goal is logged with the reason and changes
-nothing. An accepted goal replaces the active one, starting from the current reference
-state, so q_d, qd_d, qdd_d stay continuous. The goal starts when it is received
-(``header.stamp`` is not used). With no goal the servo holds its reference; at start-up the
-reference is the first measured position.
+any order, all six, checked points (sizes, finite values, strictly increasing times,
+positions, velocities and accelerations within the limits, at most ``max_points``); a
+rejected goal is logged with the reason and changes nothing. An accepted goal replaces the
+active one, starting from the current reference state, so q_d, qd_d, qdd_d stay continuous.
+The goal starts when it is received (``header.stamp`` is not used).
+
+Goals faster than the limits are *stretched*, not rejected: a segment whose
+``time_from_start`` gap is too short for the velocity, acceleration and jerk limits takes
+the time-optimal duration instead (ruckig), every later waypoint is delayed by as much, and
+the servo logs one warning per goal naming the segments and the new end time
+(``stats['stretched_goals']``). Rejecting would make a client's slightly optimistic timing
+fatal; stretching keeps the reference inside the limits, which is what protects the arm.
+
+Start-up and restart. The reference starts from the first measured state: a hold at the
+measured q if the arm is at rest (as it is with its brakes on), else a jerk-limited stop
+from the measured (q, qd) within the limits, then a hold where it stops
+(:func:`reference_from_state`). So a servo restarted during a motion takes over without a
+jump: at its first period e = 0 and e' = 0 and the command is the model's torque for the
+measured motion (gravity, velocity terms, friction feedforward), not a step.
+
+Bad input (each counted and logged, throttled per reason: :class:`validation.RejectionLog`;
+nothing else changes): ``joint_states`` with NaN/inf, wrong lengths, missing, duplicate or
+unknown names, or a stamp older than the last accepted (names in another order are mapped,
+not rejected); ``dynamics_terms`` with a wrong layout or sizes, non-finite values, or an A
+that is not symmetric positive definite (the previous terms stay, and go stale as usual);
+goals as above. A torque that comes out non-finite (finite but absurd inputs overflowing)
+is never sent: the servo evaluates the model itself for that period, and if even that is
+not finite commands the gravity torque at the measured q (``stats['nonfinite_torques']``).
+With the ``joint_state`` trigger the inputs are subscribed reliable, depth 10
+(:data:`arm_sim.INPUT_QOS`), so a burst of bad messages cannot push a valid one out of the
+queue; with the timer trigger depth 1, the newest wins (:mod:`arm_sim`'s docstring).
+
+Lost joint states. When no valid joint state has arrived for ``state_timeout_s`` of steady
+(wall) time, checked on a steady-clock timer, the servo stops controlling: it logs an
+error once, commands the gravity torque g(q) at the last measured q (quantized) on every
+check for ``hold_gravity_s``, then commands zero once and publishes nothing more. Zero
+torque is unsafe for a PUMA under gravity, so the arm is first held where it was last
+seen; but a gravity torque for a configuration that is no longer measured cannot be
+vouched for indefinitely, so it ends, and the silence lets the arm's own watchdog engage
+its brakes (``arm_sim``'s ``brake_timeout_s``). Steady time, because in lockstep simulation
+ROS time stops with the arm. When valid states return, the servo logs it and resumes from
+the measured state as at start-up: the active goal is dropped (``stats['aborted_goals']``;
+its timing is meaningless after an outage, and continuing it would make the reference
+jump by the outage's duration), and the reference restarts from the measured state with
+no jump. Goals sent while states are lost are rejected. An outage also forgets the stamp
+order (:class:`state_input.JointStateInput`), so a restarted publisher is taken back.
+The default timeout, 0.5 s, is generous: the shipped configuration runs on desktops where a
+loaded machine stalls processes for a few hundred ms (each stall would otherwise drop the
+goal); on a real-time host 10-20 servo periods are the usual choice.
 
 Triggers: ``timer`` (a timer at ``rate_hz`` in ROS time) or ``joint_state`` (one period per
 arriving joint state, at most ``rate_hz``): the deterministic choice in lockstep simulation.
@@ -35,10 +79,12 @@ arriving joint state, at most ``rate_hz``): the deterministic choice in lockstep
 from __future__ import annotations
 
 import sys
+import time
 from collections.abc import Sequence
 
 import numpy as np
 from builtin_interfaces.msg import Time
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -47,16 +93,24 @@ from trajectory_msgs.msg import JointTrajectory
 from puma560_dynamics import ExplicitModel
 from puma560_dynamics.parameters import BREAKAWAY_TORQUE, MAX_TORQUE
 
-from .arm_sim import JOINT_NAMES, STATE_QOS
+from .arm_sim import INPUT_QOS, JOINT_NAMES, STATE_QOS
 from .control_law import MODES, ControlLaw, friction_feedforward, gains_from_bandwidth
 from .dac import DAC
 from .node_params import Param, declare_parameters, length, non_negative, one_of, positive
 from .runner import run
-from .state_input import JointStateInput
+from .state_input import JointStateInput, next_due
 from .terms_msg import unpack_terms
-from .trajectory import GoalRejected, JointLimits, Trajectory, TrajectoryPoint, validate_goal
+from .trajectory import (
+    Goal,
+    GoalRejected,
+    JointLimits,
+    Trajectory,
+    TrajectoryPoint,
+    validate_goal,
+)
+from .validation import RejectionLog
 
-__all__ = ['ServoNode', 'main', 'PARAMS']
+__all__ = ['ServoNode', 'main', 'PARAMS', 'reference_from_state']
 
 PARAMS = [
     Param('rate_hz', 1000.0, 'servo rate [Hz]', 'float', positive),
@@ -71,6 +125,10 @@ PARAMS = [
           'str', one_of('table_a3', 'measured')),
     Param('stale_terms_s', 0.02, 'dynamics_terms older than this (5 periods at 250 Hz) are '
           'stale: evaluate locally [s]', 'float', positive),
+    Param('state_timeout_s', 0.5, 'no valid joint_states for this long (steady clock): '
+          'states lost, hold gravity then zero [s]', 'float', positive),
+    Param('hold_gravity_s', 1.0, 'states lost: command the last gravity torque this long, '
+          'then zero [s]', 'float', non_negative),
     Param('natural_frequency', [25.0, 25.0, 25.0, 40.0, 40.0, 40.0], 'closed-loop natural '
           'frequency per joint [rad/s]', 'floats', length(6, positive)),
     Param('damping', [1.0] * 6, 'closed-loop damping ratio per joint', 'floats',
@@ -124,6 +182,33 @@ class _Points(Sequence):
                                list(pt.accelerations), t)  # fmt: skip
 
 
+def reference_from_state(q, qd, t: float, limits: JointLimits) -> Trajectory:
+    """
+    The reference a servo starts (or resumes) with at the measured state: q (6,) [rad],
+    qd (6,) [rad/s] at time t [s].
+
+    At rest (qd all zero): a hold at q. Moving: a jerk-limited stop from (q, qd, qdd = 0)
+    within the limits (qd clipped to the velocity limit), each joint braking time-optimally
+    to the point it reaches (v T / 2 with T = |v|/a + a/j, or 2 sqrt(|v|/j) if |v| < a^2/j),
+    then a hold there; if that stop would leave the position limits, a hold at q (the
+    servo's feedback then brakes the arm). The sample at t is (q, clipped qd, 0): no jump.
+    """
+    q = np.asarray(q, dtype=float)
+    qd = np.asarray(qd, dtype=float)
+    if not np.any(qd):
+        return Trajectory.hold(q, t)
+    v = np.clip(qd, -limits.velocity, limits.velocity)
+    a, j = limits.acceleration, limits.jerk
+    speed = np.abs(v)
+    duration = np.where(speed >= a * a / j, speed / a + a / j, 2.0 * np.sqrt(speed / j))
+    stop = q + v * duration / 2.0
+    goal = Goal(stop[np.newaxis], None, None, np.array([1e-3]))
+    try:
+        return Trajectory.from_goal(goal, t, (q, v, np.zeros_like(q)), limits)
+    except ValueError:
+        return Trajectory.hold(q, t)
+
+
 class ServoNode(Node):
     """The servo (module docstring)."""
 
@@ -147,24 +232,38 @@ class ServoNode(Node):
         self.local_model = p['local_model']
         self.stale_after = p['stale_terms_s']
         self.period = 1.0 / p['rate_hz']
-        self.state = JointStateInput(self.names)
+        self.state_timeout = p['state_timeout_s']
+        self.hold_gravity = p['hold_gravity_s']
+        self.state = JointStateInput(self.names, restart_after_s=self.state_timeout)
+        self.rejections = RejectionLog(self.get_logger().warn)
+        self.lost_since: float | None = None  # steady time states were declared lost
+        self.released = False  # states lost and hold_gravity_s over: zero sent, silent
+        self._hold_command: np.ndarray | None = None
         self.terms = None  # newest DynamicsTerms
         self.traj: Trajectory | None = None
         self.record: list | None = None  # set to a list to keep every period (tests)
         self._stale = False
+        self._stale_logged = False
+        self._stale_unlogged = 0
+        self._fresh_since: float | None = None
         self._next_due: float | None = None
         self.stats = {'periods': 0, 'saturated': 0, 'local_evaluations': 0, 'goals': 0,
-                      'rejected_goals': 0, 'rejected_terms': 0, 'stale_events': 0}  # fmt: skip
+                      'rejected_goals': 0, 'rejected_terms': 0, 'rejected_states': 0,
+                      'stale_events': 0, 'stretched_goals': 0, 'state_lost_events': 0,
+                      'hold_commands': 0, 'aborted_goals': 0, 'nonfinite_torques': 0}  # fmt: skip
 
         self.cmd_pub = self.create_publisher(Float64MultiArray, 'effort_commands', STATE_QOS)
         self.ref_pub = self.create_publisher(JointState, '~/reference', STATE_QOS)
         self.err_pub = self.create_publisher(JointState, '~/error', STATE_QOS)
-        self.create_subscription(JointState, 'joint_states', self._on_state, STATE_QOS)
-        self.create_subscription(Float64MultiArray, 'dynamics_terms', self._on_terms, STATE_QOS)
-        self.create_subscription(JointTrajectory, 'joint_trajectory', self._on_goal, 10)
         self.by_state = p['trigger'] == 'joint_state'
+        qos = INPUT_QOS if self.by_state else STATE_QOS  # arm_sim's docstring
+        self.create_subscription(JointState, 'joint_states', self._on_state, qos)
+        self.create_subscription(Float64MultiArray, 'dynamics_terms', self._on_terms, qos)
+        self.create_subscription(JointTrajectory, 'joint_trajectory', self._on_goal, 10)
         if not self.by_state:
             self.create_timer(self.period, self._step)
+        self.create_timer(min(self.state_timeout / 2.0, 0.01), self._watch_states,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))  # fmt: skip
         if p['log_period_s'] > 0:
             self.create_timer(p['log_period_s'], self._log_status)
         self.model.terms(np.zeros(6))  # compile before the first period
@@ -173,88 +272,182 @@ class ServoNode(Node):
 
     # -- inputs ------------------------------------------------------------------------
     def _on_state(self, msg: JointState) -> None:
+        restarts, last_stamp, last_wall = (self.state.restarts, self.state.stamp,
+                                           self.state.accepted_at)  # fmt: skip
         reason = self.state.accept(msg)
         if reason:
-            self.get_logger().warn(f'joint_states rejected: {reason}', throttle_duration_sec=1.0)
+            self.stats['rejected_states'] += 1
+            self.rejections.reject('joint_states', reason)
             return
         if self.traj is None:
-            self.traj = Trajectory.hold(self.state.q, self.state.stamp)
+            self.traj = reference_from_state(self.state.q, self.state.qd, self.state.stamp,
+                                             self.limits)  # fmt: skip
+        elif self.lost_since is not None or self.state.restarts != restarts:
+            self._resume(last_stamp, self.state.accepted_at - last_wall,
+                         self.state.restarts != restarts)  # fmt: skip
         if self.by_state:
             t = self.state.stamp
             if self._next_due is None or t >= self._next_due - 1e-9:
                 self._step()
-                due = self._next_due if self._next_due is not None else t
-                while due <= t + 1e-9:
-                    due += self.period
-                self._next_due = due
+                self._next_due = next_due(self._next_due, t, self.period)
 
     def _on_terms(self, msg: Float64MultiArray) -> None:
         try:
             self.terms = unpack_terms(msg)
         except ValueError as exc:
             self.stats['rejected_terms'] += 1
-            self.get_logger().warn(f'dynamics_terms rejected: {exc}', throttle_duration_sec=1.0)
+            self.rejections.reject('dynamics_terms', str(exc), '; keeping the previous terms')
 
     def _on_goal(self, msg: JointTrajectory) -> None:
         try:
             if not self.state.valid:
                 raise GoalRejected('no joint state received yet')
+            if self.lost_since is not None:
+                raise GoalRejected('joint_states lost: no goal until they return')
             goal = validate_goal(list(msg.joint_names), _Points(msg.points),
                                  self.names, self.limits, self.max_points)  # fmt: skip
             t = self.state.stamp
             traj = Trajectory.from_goal(goal, t, self.traj.sample(t), self.limits)
-        except GoalRejected as exc:
+        except ValueError as exc:  # GoalRejected, or a start state from_goal refuses
             self.stats['rejected_goals'] += 1
-            self.get_logger().warn(f'goal rejected: {exc}')
+            self.rejections.reject('goal', str(exc))
             return
         self.traj = traj
         self.stats['goals'] += 1
         self.get_logger().info(f'goal accepted: {len(goal.times)} point(s), ends at '
                                f'{traj.end_time - t:.3f} s from now')  # fmt: skip
-        for k, gap, actual in traj.stretched:
-            self.get_logger().warn(f'goal segment {k}: {gap:.3f} s is too short for the '
-                                   f'limits; timing stretched to {actual:.3f} s')  # fmt: skip
+        if traj.stretched:
+            self.stats['stretched_goals'] += 1
+            late = traj.end_time - t - goal.times[-1]
+            shown = ', '.join(f'{k}: {gap:.3f} s -> {actual:.3f} s'
+                              for k, gap, actual in traj.stretched[:5])  # fmt: skip
+            more = f' (+{len(traj.stretched) - 5} more)' if len(traj.stretched) > 5 else ''
+            self.get_logger().warn(
+                f'goal timing stretched: {len(traj.stretched)} of {len(goal.times)} '
+                f'segment(s) too short for the velocity/acceleration/jerk limits (segment '
+                f'{shown}{more}); the goal ends {late:.3f} s later than requested')
+
+    # -- lost joint states ---------------------------------------------------------------
+    def _watch_states(self) -> None:
+        """Steady-clock check for lost joint states (module docstring)."""
+        if not self.state.valid or self.released:
+            return
+        now = time.monotonic()
+        if self.lost_since is None:
+            age = self.state.age(now)
+            if age <= self.state_timeout:
+                return
+            self.lost_since = now
+            self.stats['state_lost_events'] += 1
+            self._hold_command = self.dac.quantize(self.model.g(self.state.q)).command
+            self.get_logger().error(
+                f'no valid joint_states for {age:.3f} s (last stamped {self.state.stamp:.3f} '
+                f's): holding the gravity torque at the last measured q for '
+                f'{self.hold_gravity:g} s, then zero torque')
+        if now - self.lost_since < self.hold_gravity:
+            self._publish_command(self._hold_command)
+            self.stats['hold_commands'] += 1
+            return
+        self._publish_command(np.zeros(6))
+        self.released = True
+        self.get_logger().error(f'joint_states still lost after {self.hold_gravity:g} s of '
+                                'gravity hold: zero torque commanded, no further commands '
+                                'until they return')  # fmt: skip
+
+    def _resume(self, last_stamp: float, outage: float, restarted: bool) -> None:
+        """Valid states again after an outage or a stream restart: start over from them.
+        last_stamp: stamp of the last state before [s]; outage: steady time since it [s]."""
+        aborted = not self.traj.done(last_stamp)
+        self.stats['aborted_goals'] += int(aborted)
+        self.lost_since = None
+        self.released = False
+        self.traj = reference_from_state(self.state.q, self.state.qd, self.state.stamp,
+                                         self.limits)  # fmt: skip
+        self._next_due = None
+        why = 'joint_states restarted (an older stamp after the outage)' if restarted else (
+            'joint_states back')
+        self.get_logger().warn(f'{why} after {outage:.3f} s without a valid state: resuming '
+                               'from the measured state'
+                               + ('; the active goal is dropped' if aborted else ''))
 
     # -- the period --------------------------------------------------------------------
     def current_terms(self, q: np.ndarray, t: float):
-        """(A, B, C, g) for this period: received, or evaluated here (module docstring)."""
+        """
+        (A, B, C, g) for this period: received, or evaluated here (module docstring).
+
+        Each stale episode is logged once, with its return; episodes that follow a fresh
+        spell shorter than 0.5 s (of state time: terms flapping on a loaded machine) are
+        only counted, and the count is reported with the next logged one.
+        """
         if not self.local_model:
-            fresh = self.terms is not None and t - self.terms.stamp <= self.stale_after
+            # terms stamped ahead of the state by more than the same margin are not trusted
+            fresh = self.terms is not None and abs(t - self.terms.stamp) <= self.stale_after
             if fresh:
                 if self._stale:
                     self._stale = False
-                    self.get_logger().info('fresh dynamics_terms again: using them')
+                    self._fresh_since = t
+                    if self._stale_logged:
+                        self.get_logger().info('fresh dynamics_terms again: using them')
                 tr = self.terms
                 return tr.A, tr.B, tr.C, tr.g
             if not self._stale:
                 self._stale = True
                 self.stats['stale_events'] += 1
-                age = 'none received' if self.terms is None else f'{t - self.terms.stamp:.3f} s old'
-                self.get_logger().warn(f'dynamics_terms stale ({age}): evaluating the model '
-                                       'locally until fresh terms return')  # fmt: skip
+                self._stale_logged = self._fresh_since is None or t - self._fresh_since >= 0.5
+                if self._stale_logged:
+                    age = ('none received' if self.terms is None
+                           else f'{t - self.terms.stamp:.3f} s old')  # fmt: skip
+                    flaps = (f' ({self._stale_unlogged} short episodes since the last report)'
+                             if self._stale_unlogged else '')  # fmt: skip
+                    self._stale_unlogged = 0
+                    self.get_logger().warn(f'dynamics_terms stale ({age}): evaluating the '
+                                           'model locally until fresh terms return'
+                                           f'{flaps}')  # fmt: skip
+                else:
+                    self._stale_unlogged += 1
         self.stats['local_evaluations'] += 1
         return self.model.terms(q)
 
     def _step(self) -> None:
-        if not self.state.valid:
+        if not self.state.valid or self.lost_since is not None:
             return
         q, qd, t = self.state.q, self.state.qd, self.state.stamp
         ref = self.traj.sample(t)
-        terms = None if self.law.mode == 'pd' else self.current_terms(q, t)
-        tau = self.law.torque(terms, q, qd, ref)
-        if self.friction is not None:
-            tau = tau + friction_feedforward(ref[1], *self.friction)
+        tau = self._torque(q, qd, t, ref)
         out = self.dac.quantize(tau)
         self.stats['periods'] += 1
         self.stats['saturated'] += int(np.any(out.saturated))
-        cmd = Float64MultiArray()
-        cmd.data = out.command.tolist()
-        self.cmd_pub.publish(cmd)
+        self._publish_command(out.command)
         if self.record is not None:
             self.record.append((t, q, qd, ref[0], ref[1], ref[2], out.command))
         stamp = self.state_stamp_msg()
         self.ref_pub.publish(self._joint_state(stamp, ref[0], ref[1], ref[2]))
         self.err_pub.publish(self._joint_state(stamp, ref[0] - q, ref[1] - qd, out.command))
+
+    def _torque(self, q, qd, t, ref) -> np.ndarray:
+        """The control law's torque [N m] (6,), always finite (module docstring)."""
+        terms = None if self.law.mode == 'pd' else self.current_terms(q, t)
+        ff = (friction_feedforward(ref[1], *self.friction) if self.friction is not None
+              else np.zeros(6))  # fmt: skip
+        with np.errstate(over='ignore', invalid='ignore'):
+            tau = self.law.torque(terms, q, qd, ref) + ff
+            if np.all(np.isfinite(tau)):
+                return tau
+            self.stats['nonfinite_torques'] += 1
+            if terms is not None and not self.local_model:
+                tau = self.law.torque(self.model.terms(q), q, qd, ref) + ff
+        if np.all(np.isfinite(tau)):
+            what = 'the local model'
+        else:
+            tau, what = self.model.g(q), 'the gravity torque at q'
+        self.get_logger().error(f'non-finite torque at t = {t:.3f} s (absurd terms or state); '
+                                f'commanding {what} instead', throttle_duration_sec=1.0)
+        return tau
+
+    def _publish_command(self, command) -> None:
+        cmd = Float64MultiArray()
+        cmd.data = np.asarray(command, dtype=float).tolist()
+        self.cmd_pub.publish(cmd)
 
     def state_stamp_msg(self) -> Time:
         ns = round(self.state.stamp * 1e9)
@@ -273,7 +466,9 @@ class ServoNode(Node):
         s = self.stats
         self.get_logger().info(
             f'periods {s["periods"]}, saturated {s["saturated"]}, local evaluations '
-            f'{s["local_evaluations"]}, goals {s["goals"]} (+{s["rejected_goals"]} rejected)')
+            f'{s["local_evaluations"]}, goals {s["goals"]} (+{s["rejected_goals"]} rejected), '
+            f'rejected joint_states {s["rejected_states"]}, dynamics_terms '
+            f'{s["rejected_terms"]}')
 
 
 def main(args=None) -> int:

@@ -1,20 +1,31 @@
 """
 The latest valid joint state, as the dynamics and servo nodes consume it.
 
-``JointStateInput.accept(msg)`` maps the message's names to the expected order, checks the
-values and that stamps do not go backwards (:mod:`puma560_control.validation`), and keeps
-q [rad], qd [rad/s] and the stamp [s]. A bad message is rejected with the reason (returned,
-and counted); the previous state stays. Message-type agnostic: it reads ``name``,
-``position``, ``velocity`` and ``header.stamp`` (sec, nanosec).
+``JointStateInput.accept(msg)`` maps the message's names to the expected order (names in
+any order are mapped, not rejected), checks the values and that stamps do not go backwards
+(:mod:`puma560_control.validation`), and keeps q [rad], qd [rad/s] and the stamp [s]. A bad
+message is rejected with the reason (returned, and counted); the previous state stays.
+Message-type agnostic: it reads ``name``, ``position``, ``velocity`` and ``header.stamp``
+(sec, nanosec).
+
+Restarted streams. A stamp older than the last accepted one is rejected, but if *every*
+message has been rejected for ``restart_after_s`` of steady time and the newest of them is
+well formed, the stream is taken as restarted (a simulation started again from zero, or one
+rogue message stamped far in the future that would otherwise lock the real stream out
+forever): the stamp order is forgotten and the message accepted; ``restarts`` counts it.
 """
 
 from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
 
 import numpy as np
 
 from .validation import StampMonotonic, map_joint_state
 
-__all__ = ['JointStateInput', 'stamp_seconds']
+__all__ = ['JointStateInput', 'stamp_seconds', 'next_due']
 
 
 def stamp_seconds(stamp) -> float:
@@ -22,16 +33,35 @@ def stamp_seconds(stamp) -> float:
     return stamp.sec + 1e-9 * stamp.nanosec
 
 
-class JointStateInput:
-    """Latest valid (q, qd, stamp) of a joint_states stream."""
+def next_due(due: float | None, t: float, period: float) -> float:
+    """
+    For a node acting on every joint state whose stamp reaches the next multiple of
+    ``period`` [s]: the first due + k period (k >= 1) later than the stamp t [s] just acted
+    on (t + period before the first). Arithmetic, not a loop: a stamp far ahead (a rogue
+    message at 1e6 s) costs nothing.
+    """
+    if due is None:
+        return t + period
+    if due <= t + 1e-9:
+        due += (math.floor((t + 1e-9 - due) / period) + 1) * period
+    return due
 
-    def __init__(self, joint_names):
+
+class JointStateInput:
+    """Latest valid (q, qd, stamp) of a joint_states stream (module docstring)."""
+
+    def __init__(self, joint_names, restart_after_s: float | None = 1.0,
+                 clock: Callable[[], float] = time.monotonic):  # fmt: skip
         self.names = list(joint_names)
         self.q: np.ndarray | None = None
         self.qd: np.ndarray | None = None
         self.stamp: float | None = None
         self.received = 0
         self.rejected = 0
+        self.restarts = 0
+        self.restart_after_s = restart_after_s
+        self._clock = clock
+        self.accepted_at: float | None = None  # clock() of the last accepted message
         self._stamps = StampMonotonic()
 
     def accept(self, msg) -> str | None:
@@ -40,16 +70,36 @@ class JointStateInput:
         try:
             q, qd = map_joint_state(msg.name, msg.position, msg.velocity, self.names)
             ns = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
-            self._stamps.accept(ns)
         except ValueError as exc:
             self.rejected += 1
             return str(exc)
+        now = self._clock()
+        try:
+            self._stamps.accept(ns)
+        except ValueError as exc:
+            if not self._restarted(now):
+                self.rejected += 1
+                return str(exc)
+            self.restarts += 1
+            self._stamps.reset()
+            self._stamps.accept(ns)
         self.q, self.qd, self.stamp = q, qd, ns * 1e-9
+        self.accepted_at = now
         return None
+
+    def _restarted(self, now: float) -> bool:
+        return (self.restart_after_s is not None and self.accepted_at is not None
+                and now - self.accepted_at > self.restart_after_s)  # fmt: skip
 
     @property
     def valid(self) -> bool:
         return self.q is not None
+
+    def age(self, now: float | None = None) -> float:
+        """Steady time [s] since the last accepted message (inf before the first)."""
+        if self.accepted_at is None:
+            return float('inf')
+        return (self._clock() if now is None else now) - self.accepted_at
 
     def reset(self) -> None:
         """Forget the stamp order (after a clock jump back, e.g. a restarted simulation)."""

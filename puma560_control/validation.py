@@ -8,14 +8,17 @@ plain Python/numpy data (``list(msg.name)``, ``msg.position``, ...) and calls:
     tau = check_effort_command(msg.data)
     stamps.accept(msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec)
 
-Values are accepted only as real numbers (int or float dtypes; bool, str, complex and
+and reports what it rejected through a :class:`RejectionLog` (counted, logged throttled per
+reason). Values are accepted only as real numbers (int or float dtypes; bool, str, complex and
 Python ints too large for int64/uint64 are refused rather than converted).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+import re
+import time
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -25,6 +28,7 @@ __all__ = [
     'map_joint_state',
     'check_effort_command',
     'StampMonotonic',
+    'RejectionLog',
 ]
 
 
@@ -138,3 +142,65 @@ class StampMonotonic:
     def reset(self) -> None:
         """Forget the last stamp (e.g. after a simulated-clock jump back)."""
         self.last = None
+
+
+_NUMBER = re.compile(r'[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?')
+
+
+class RejectionLog:
+    """
+    Counts rejected messages and logs them, throttled per reason.
+
+    ``reject(what, reason)`` counts the rejection (``counts[what]``, ``by_reason``) and logs
+    ``'<what> rejected: <reason><action>'`` through ``log`` (a callable taking the text,
+    e.g. a node logger's ``warn``). The first rejection of a reason is logged at once; later
+    ones of the same reason at most once per ``period_s`` [s] of ``clock`` (steady time by
+    default), saying how many were suppressed meanwhile. Reasons that differ only in their
+    numbers share a throttle (``'stamp 5 is older than 7'`` and ``'stamp 6 is older than 8'``),
+    at most ``max_reasons`` per ``what`` are tracked (the rest share one), so a flood of one
+    bad message neither fills the log nor hides a different reason, and memory stays bounded.
+    """
+
+    def __init__(self, log: Callable[[str], object], period_s: float = 1.0,
+                 clock: Callable[[], float] = time.monotonic, max_reasons: int = 32):  # fmt: skip
+        if not math.isfinite(period_s) or period_s < 0:
+            raise ValueError(f'period_s must be >= 0, got {period_s}')
+        self._log = log
+        self.period_s = float(period_s)
+        self._clock = clock
+        self._max_reasons = int(max_reasons)
+        self.counts: dict[str, int] = {}
+        self.by_reason: dict[tuple[str, str], int] = {}  # (what, reason with numbers as #)
+        self.last_reason: dict[str, str] = {}
+        self._last_logged: dict[tuple[str, str], float] = {}
+        self._suppressed: dict[tuple[str, str], int] = {}
+
+    @staticmethod
+    def reason_key(reason: str) -> str:
+        """The reason with its numbers replaced by '#': what the throttle is keyed on."""
+        return _NUMBER.sub('#', reason)
+
+    def reject(self, what: str, reason: str, action: str = '') -> bool:
+        """Count and (throttled) log one rejection; True if it was logged."""
+        self.counts[what] = self.counts.get(what, 0) + 1
+        self.last_reason[what] = reason
+        key = (what, self.reason_key(reason))
+        if key not in self.by_reason:
+            if sum(1 for w, _ in self.by_reason if w == what) >= self._max_reasons:
+                key = (what, '*')
+            self.by_reason.setdefault(key, 0)
+        self.by_reason[key] += 1
+        now = self._clock()
+        last = self._last_logged.get(key)
+        if last is not None and now - last < self.period_s:
+            self._suppressed[key] = self._suppressed.get(key, 0) + 1
+            return False
+        more = self._suppressed.pop(key, 0)
+        extra = f' ({more} more like it in the last {now - last:.1f} s)' if more else ''
+        self._last_logged[key] = now
+        self._log(f'{what} rejected: {reason}{action}{extra}')
+        return True
+
+    def total(self, what: str) -> int:
+        """Rejections of ``what`` so far."""
+        return self.counts.get(what, 0)
