@@ -6,7 +6,8 @@ import signal
 import sys
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
 from rclpy.signals import SignalHandlerOptions
 
 __all__ = ['run']
@@ -23,6 +24,10 @@ def run(node_class, args=None) -> int:
     be publishing, and an exception raised from a handler can surface inside rclpy's C++
     layer as an unrelated RuntimeError. SIGINT is handled explicitly because a process
     started in the background by a shell inherits SIGINT ignored.
+
+    The executor is rclpy's EventsExecutor, the cheapest here (an idle spin_once costs
+    ~70 us against ~270 us for the SingleThreadedExecutor; bench/bench_servo_loop.py), driven
+    by a spin_once loop because its spin() does not return on shutdown.
     """
     stop = []
 
@@ -38,7 +43,7 @@ def run(node_class, args=None) -> int:
         print(f'{node_class.__name__}: bad parameter: {exc}', file=sys.stderr)
         rclpy.try_shutdown()
         return 2
-    executor = SingleThreadedExecutor()
+    executor = EventsExecutor()
     executor.add_node(node)
     try:
         while not stop and rclpy.ok():

@@ -1,0 +1,278 @@
+"""
+Control quality map: max and RMS tracking error per joint on the standard motion (zero pose
+-> (45, -30, 60, 30, 45, 60) deg in 2 s, hold, back in 2 s; 6 s simulated, 1 kHz servo), in
+lockstep simulated time, for the variations of issue 6 part 3.
+
+    .venv/bin/python bench/bench_control_quality.py [--quick]
+
+Every row is one closed-loop run of the three nodes in one process
+(:class:`puma560_control.harness.LockstepLoop`, the schedule of
+:func:`~puma560_control.harness.run_standard_motion`), so the numbers depend neither on the
+machine's speed nor on its load, with one exception at start-up: if the servo misses the
+arm's t = 0 state (a race the harness has had: the arm published it before the servo's
+subscription matched), the first controlled period is t = 1 ms, 5999 periods instead of
+6000, which moves some entries by up to ~1 %. ``periods`` (table footer, JSON) says which.
+
+The baseline is the shipped configuration (config/puma560.yaml): computed torque, full
+model, printed Table A3 constants, configuration terms at 250 Hz (divider 4), 12-bit D/A,
+friction in the plant and its feedforward in the servo, the plant on the measured
+parameters. Each other row changes one thing.
+
+The divider rows set the dynamics node's ``rate_hz`` to 1000 / divider and the servo's
+``stale_terms_s`` to max(0.02, 2 x divider / 1000) s, so that the servo never falls back to
+evaluating the model itself; the ``local ev.`` column counts the periods where it did
+(expected: 1, the very first period, before the first terms arrived; then 0). The
+``terms age`` column is the age of the configuration terms the servo used, t - stamp of the
+joint state they were computed from [ms], mean and max over the motion.
+
+Writes ``bench/out/control_quality.json`` and ``bench/out/control_quality.png`` (RMS error vs
+divider, one line per joint; ``--quick``: ``control_quality_quick.*``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from benchutil import OUT, fmt_markdown, fmt_table, isolate_ros, machine_info, machine_line, sig  # noqa: E402, I001
+
+isolate_ros()  # before rclpy is imported (by the harness)
+
+import numpy as np  # noqa: E402
+
+from puma560_control.harness import (  # noqa: E402
+    STANDARD_END,
+    STANDARD_SCHEDULE,
+    LockstepLoop,
+    tracking_stats,
+)
+
+DIVIDERS = (1, 2, 4, 8, 16, 32)
+SEEDS = (0, 1, 2, 3, 4)
+SERVO_HZ = 1000.0  # the servo (and plant) rate of the standard motion
+
+
+def divider_params(divider: int) -> tuple[dict, dict]:
+    rate = SERVO_HZ / divider
+    return {'rate_hz': rate}, {'stale_terms_s': max(0.02, 2.0 / rate)}
+
+
+def cases(quick: bool) -> list[dict]:
+    """The rows: name, group, arm / servo / dynamics overrides (None: defaults; False: no
+    dynamics node)."""
+    rows = [dict(name='baseline: CT full, Table A3, div 4', group='model', divider=4)]
+    rows.append(
+        dict(
+            name='CT abbreviated model',
+            group='model',
+            servo={'variant': 'abbreviated'},
+            dynamics={'variant': 'abbreviated'},
+        )
+    )
+    rows.append(
+        dict(
+            name='CT measured constants',
+            group='model',
+            servo={'constants': 'measured'},
+            dynamics={'constants': 'measured'},
+        )
+    )
+    for s in SEEDS[:2] if quick else SEEDS:
+        rows.append(
+            dict(name=f'plant perturbed, seed {s}', group='plant', arm={'perturbation_seed': s})
+        )
+    rows.append(
+        dict(name='plant + 2 kg payload (unknown)', group='plant', arm={'payload_mass': 2.0})
+    )
+    for d in (1, 32) if quick else DIVIDERS:
+        if d == 4:
+            continue  # = the baseline (same parameters)
+        dyn, servo = divider_params(d)
+        rows.append(
+            dict(
+                name=f'dynamics divider {d} ({SERVO_HZ / d:g} Hz)',
+                group='divider',
+                divider=d,
+                servo=servo,
+                dynamics=dyn,
+            )
+        )
+    rows.append(
+        dict(
+            name='terms in the servo every period',
+            group='divider',
+            servo={'local_model': True},
+            dynamics=False,
+        )
+    )
+    rows.append(dict(name='D/A quantization off', group='servo', servo={'dac_enabled': False}))
+    rows.append(
+        dict(
+            name='friction off (plant and servo)',
+            group='friction',
+            arm={'friction': False},
+            servo={'friction_compensation': False},
+        )
+    )
+    rows.append(
+        dict(
+            name='friction on, not compensated',
+            group='friction',
+            servo={'friction_compensation': False},
+        )
+    )
+    rows.append(dict(name='pd_gravity baseline', group='baseline', servo={'mode': 'pd_gravity'}))
+    rows.append(dict(name='pd baseline', group='baseline', servo={'mode': 'pd'}, dynamics=False))
+    return rows
+
+
+def run_case(arm=None, servo=None, dynamics=None) -> tuple[dict, dict, np.ndarray]:
+    """The standard motion (the schedule of ``run_standard_motion``, which returns only the
+    record): the record, the servo's stats, and the age [s] of the terms used each period."""
+    with LockstepLoop(arm=arm, servo=servo, dynamics=dynamics) as loop:
+        node = loop.servo
+        ages = []
+        inner = node.current_terms
+
+        def current_terms(q, t):  # measure the age of the terms actually used
+            out = inner(q, t)
+            fresh = node.terms is not None and abs(t - node.terms.stamp) <= node.stale_after
+            ages.append(t - node.terms.stamp if fresh and not node.local_model else 0.0)
+            return out
+
+        node.current_terms = current_terms
+        for t, target, duration in STANDARD_SCHEDULE:
+            loop.run_until(t)
+            if loop.send_goal([target], [duration], degrees=True) != 'accepted':
+                raise RuntimeError('the standard goal was rejected')
+        loop.run_until(STANDARD_END)
+        return loop.record(), dict(node.stats), np.asarray(ages)
+
+
+def overall_rms(st: dict) -> float:
+    return float(np.sqrt(np.mean(st['rms'] ** 2)))
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    ap.add_argument('--quick', action='store_true', help='fewer seeds and dividers')
+    ap.add_argument('--verbose', action='store_true', help="show the nodes' log (else errors)")
+    args = ap.parse_args(argv)
+    if not args.verbose:
+        import rclpy.logging as rlog
+
+        for name in ('arm_sim', 'servo_node', 'dynamics_node'):
+            rlog.set_logger_level(name, rlog.LoggingSeverity.ERROR)
+    info = machine_info()
+    print(machine_line(info))
+    t0 = time.perf_counter()
+    results = []
+    rows = cases(args.quick)
+    for k, c in enumerate(rows):
+        t = time.perf_counter()
+        rec, stats, ages = run_case(c.get('arm'), c.get('servo'), c.get('dynamics'))
+        st = tracking_stats(rec)
+        r = {**{key: c.get(key) for key in ('name', 'group', 'divider', 'arm', 'servo',
+                                            'dynamics')},
+             'max_rad': st['max'].tolist(), 'rms_rad': st['rms'].tolist(),
+             'overall_rms_rad': overall_rms(st), 'periods': int(len(rec['t'])),
+             't_end_s': float(rec['t'][-1]), 'stats': stats,
+             'terms_age_mean_s': float(ages.mean()) if ages.size else None,
+             'terms_age_max_s': float(ages.max()) if ages.size else None,
+             'wall_s': time.perf_counter() - t}  # fmt: skip
+        results.append(r)
+        print(
+            f'  [{k + 1}/{len(rows)}] {c["name"]}: overall RMS '
+            f'{r["overall_rms_rad"] * 1e3:.4f} mrad, {r["wall_s"]:.1f} s wall',
+            flush=True,
+        )
+
+    base = results[0]['overall_rms_rad']
+    headers = (['case'] + [f'max{j}' for j in range(1, 7)] + [f'rms{j}' for j in range(1, 7)]
+               + ['RMS all', 'x base', 'local ev.', 'terms age'])  # fmt: skip
+    table = []
+    for r in results:
+        s = r['stats']
+        age = (
+            '-'
+            if r['terms_age_mean_s'] is None or r['servo'] and r['servo'].get('local_model')
+            else f'{r["terms_age_mean_s"] * 1e3:.1f}/{r["terms_age_max_s"] * 1e3:.0f}'
+        )
+        if r['servo'] and r['servo'].get('mode') == 'pd':
+            age, local = '-', '-'
+        elif r['servo'] and r['servo'].get('local_model'):
+            local = f'all ({s["local_evaluations"]})'
+        else:
+            local = str(s['local_evaluations'])
+        table.append([r['name']] + [sig(x * 1e3) for x in r['max_rad']]
+                     + [sig(x * 1e3) for x in r['rms_rad']]
+                     + [sig(r['overall_rms_rad'] * 1e3), f'{r["overall_rms_rad"] / base:.2f}',
+                        local, age])  # fmt: skip
+    title = (
+        'Tracking error on the standard motion (lockstep, 1 kHz servo, 6 s): max |e| and '
+        'RMS e per joint [mrad]; RMS all = sqrt(mean of the joint RMS^2) [mrad]; x base = '
+        'RMS all / baseline; local ev. = periods where the servo evaluated the model '
+        'itself; terms age = mean/max age of the terms used [ms]'
+    )
+    print()
+    print(fmt_table(headers, table, title))
+    elapsed = time.perf_counter() - t0
+    n_per = sorted({r['periods'] for r in results})
+    print(
+        f'\n{len(results)} runs, {elapsed:.0f} s wall. Lockstep: the numbers do not depend '
+        f"on the machine's speed or load; periods per run {n_per} (6000, or 5999 when the "
+        "servo missed the arm's t = 0 state: entries then move by up to ~1 %)."
+    )
+
+    OUT.mkdir(parents=True, exist_ok=True)
+    stem = 'control_quality_quick' if args.quick else 'control_quality'
+    report = {'machine': info, 'loadavg_end': machine_info()['loadavg'], 'elapsed_s': elapsed,
+              'units': 'rad, s', 'rows': results,
+              'markdown': fmt_markdown(headers, table)}  # fmt: skip
+    (OUT / f'{stem}.json').write_text(json.dumps(report, indent=1))
+    plot(results, OUT / f'{stem}.png')
+    print(f'Wrote {OUT / (stem + ".json")} and {OUT / (stem + ".png")}')
+    return 0
+
+
+def plot(results: list[dict], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    div = sorted((r for r in results if r['divider'] is not None), key=lambda r: r['divider'])
+    x = [r['divider'] for r in div]
+    rms = np.array([r['rms_rad'] for r in div]) * 1e3
+    fig, ax = plt.subplots(figsize=(9.5, 5))
+    for j in range(6):
+        ax.plot(x, rms[:, j], 'o-', label=f'joint {j + 1}')
+    ax.plot(x, [r['overall_rms_rad'] * 1e3 for r in div], 'k--', lw=2, label='all joints')
+    local = next((r for r in results if r['servo'] and r['servo'].get('local_model')), None)
+    if local is not None:
+        ax.axhline(local['overall_rms_rad'] * 1e3, color='gray', ls=':',
+                   label='all joints, terms in the servo every period')  # fmt: skip
+    ax.set_xscale('log', base=2)
+    ax.set_xticks(x, [f'{d}\n{1000 / d:g} Hz' for d in x])
+    ax.set_yscale('log')
+    ax.set_xlabel('dynamics update divider (configuration-terms rate)')
+    ax.set_ylabel('RMS tracking error [mrad] (log)')
+    ax.set_title(
+        'Computed torque, 1 kHz servo: error vs configuration-terms rate\n'
+        '(standard motion, lockstep; baseline = divider 4, 250 Hz)',
+        fontsize=10,
+    )
+    ax.grid(True, which='both', alpha=0.3)
+    ax.legend(fontsize=8, loc='upper left', bbox_to_anchor=(1.01, 1.0))
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,108 @@
+"""
+Helpers shared by the loop benchmarks (bench_control_quality, bench_servo_loop,
+bench_distributed): the machine description, plain-text tables, output paths, and the ROS
+isolation every benchmark sets before rclpy is imported.
+
+Run on its own it prints the machine description (so ``make bench``, which runs every
+``bench/*.py``, runs it harmlessly).
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import random
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+OUT = ROOT / 'bench' / 'out'
+CONFIG = ROOT / 'config' / 'puma560.yaml'
+BIN = Path(sys.executable).parent  # the venv's console scripts
+
+
+def isolate_ros(localhost: bool = True) -> int:
+    """A fresh ROS_DOMAIN_ID (1..200 keeps Fast DDS's ports valid; seeded by the pid so that
+    two runs at once differ) and, by default, discovery on loopback only. Call before
+    importing rclpy. Returns the domain id."""
+    domain = random.Random(os.getpid() ^ 0x560).randint(1, 200)
+    os.environ['ROS_DOMAIN_ID'] = str(domain)
+    if localhost:
+        os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    return domain
+
+
+def machine_info() -> dict:
+    """CPU model, cores (total and usable), load average now, platform and Python."""
+    cpu = 'unknown'
+    try:
+        for line in Path('/proc/cpuinfo').read_text().splitlines():
+            if line.startswith('model name'):
+                cpu = line.split(':', 1)[1].strip()
+                break
+    except OSError:
+        pass
+    try:
+        usable = len(os.sched_getaffinity(0))
+    except AttributeError:
+        usable = None
+    try:
+        load = [round(x, 2) for x in os.getloadavg()]
+    except OSError:
+        load = None
+    return {'cpu': cpu, 'cores': os.cpu_count(), 'cores_usable': usable, 'loadavg': load,
+            'platform': platform.platform(), 'python': platform.python_version()}  # fmt: skip
+
+
+def machine_line(info: dict | None = None) -> str:
+    m = info or machine_info()
+    load = m['loadavg']
+    load_s = '/'.join(f'{x:.2f}' for x in load) if load else '?'
+    return (f'machine: {m["cpu"]}, {m["cores"]} cores ({m["cores_usable"]} usable), '
+            f'load average (1/5/15 min) {load_s}')  # fmt: skip
+
+
+def loadavg() -> list[float] | None:
+    try:
+        return [round(x, 2) for x in os.getloadavg()]
+    except OSError:
+        return None
+
+
+def fmt_table(headers, rows, title: str | None = None) -> str:
+    """A plain-text table: first column left-aligned, the others right-aligned."""
+    cells = [[str(h) for h in headers]] + [[str(c) for c in r] for r in rows]
+    widths = [max(len(r[i]) for r in cells) for i in range(len(headers))]
+
+    def render(r):
+        return '  '.join(c.ljust(w) if i == 0 else c.rjust(w)
+                         for i, (c, w) in enumerate(zip(r, widths, strict=True)))  # fmt: skip
+
+    out = [] if title is None else [title]
+    out += [render(cells[0]), '  '.join('-' * w for w in widths)]
+    out += [render(r) for r in cells[1:]]
+    return '\n'.join(out)
+
+
+def fmt_markdown(headers, rows) -> str:
+    """The same table as GitHub markdown (for docs/RESULTS.md)."""
+    lines = ['| ' + ' | '.join(str(h) for h in headers) + ' |',
+             '|' + '|'.join('---' for _ in headers) + '|']  # fmt: skip
+    lines += ['| ' + ' | '.join(str(c) for c in r) + ' |' for r in rows]
+    return '\n'.join(lines)
+
+
+def sig(x: float, digits: int = 3) -> str:
+    """x with ``digits`` significant digits, never in exponent form for 1e-4 <= |x| < 1e6."""
+    if x != x:  # NaN
+        return 'nan'
+    if x == 0:
+        return '0'
+    from math import floor, log10
+
+    decimals = max(0, digits - 1 - floor(log10(abs(x))))
+    return f'{x:.{decimals}f}'
+
+
+if __name__ == '__main__':
+    print(machine_line())
