@@ -294,8 +294,8 @@ def main(argv=None) -> int:
         '--executor',
         choices=('single', 'events', 'both'),
         default='both',
-        help="'single': the console scripts as shipped; 'events': the what-if of "
-        'bench/events_runner.py; both (default)',
+        help="'events': the console scripts as shipped (EventsExecutor); 'single': "
+        'bench/single_runner.py (SingleThreadedExecutor); both (default)',
     )
     ap.add_argument(
         '--no-reference', action='store_true', help='skip the all-in-one-namespace reference run'
@@ -305,7 +305,7 @@ def main(argv=None) -> int:
     duration = args.duration or (5.0 if args.quick else 10.0)
     executors = ('single', 'events') if args.executor == 'both' else (args.executor,)
     if args.quick and args.executor == 'both':
-        executors = ('single',)
+        executors = ('events',)
 
     info = machine_info()
     print(machine_line(info))

@@ -22,9 +22,9 @@ deviation under 10 % and achieved rate within 1 % of nominal) on the grid
 100, 250, 500, 750, 1000, 1500, 2000, 2500, 3000, 4000, 5000 Hz: upward from the highest
 rate that held, or downward from 500 Hz if none did (at most three more runs each).
 
-Executors: ``single`` runs the console scripts as shipped (``runner.run``:
-SingleThreadedExecutor); ``events`` runs the same node classes on an EventsExecutor
-(bench/events_runner.py), a what-if for a one-line change of ``runner.py``. Default: both,
+Executors: ``events`` runs the console scripts as shipped (``runner.run``: EventsExecutor);
+``single`` runs the same node classes on a SingleThreadedExecutor (bench/single_runner.py),
+the executor the scripts used before. Default: both,
 interleaved per rate. First, the "floor": the jitter this machine allows before any project
 code runs, from a plain Python loop sleeping to 1 ms deadlines and an empty 1 kHz rclpy timer
 alone in a process (per executor).
@@ -80,9 +80,9 @@ def main(argv=None) -> int:
         '--executor',
         choices=('single', 'events', 'both'),
         default='both',
-        help="'single': the console scripts as shipped (SingleThreadedExecutor); "
-        "'events': the same nodes on an EventsExecutor (bench/events_runner.py, a "
-        "what-if); 'both': each rate with both",
+        help="'events': the console scripts as shipped (EventsExecutor); 'single': the "
+        "same nodes on a SingleThreadedExecutor (bench/single_runner.py); 'both': each "
+        'rate with both',
     )
     args = ap.parse_args(argv)
     rates = args.rates or ((500, 1000, 2000) if args.quick else DEFAULT_RATES)
@@ -90,7 +90,7 @@ def main(argv=None) -> int:
 
     executors = ('single', 'events') if args.executor == 'both' else (args.executor,)
     if args.quick and args.executor == 'both':
-        executors = ('single',)
+        executors = ('events',)
 
     # Ctrl-C stops the nodes (run_loop's finally), also when a shell started this in the
     # background with SIGINT ignored; SIGTERM likewise.
@@ -220,8 +220,8 @@ def main(argv=None) -> int:
     return 0
 
 
-EXECUTOR_LABEL = {'single': 'console scripts as shipped (SingleThreadedExecutor)',
-                  'events': 'what-if: same nodes on an EventsExecutor'}  # fmt: skip
+EXECUTOR_LABEL = {'events': 'console scripts as shipped (EventsExecutor)',
+                  'single': 'what-if: same nodes on a SingleThreadedExecutor'}  # fmt: skip
 
 
 def _rate(m: dict) -> float:

@@ -289,10 +289,10 @@ def wait_line(p: Proc, word: str, timeout: float, others=()) -> None:
 
 def node_cmd(name: str, config: Path, bin_dir: Path, params: dict,
              executor: str = 'single') -> list[str]:  # fmt: skip
-    """The node's console script, or with ``executor='events'`` the same node spun by an
-    EventsExecutor (bench/events_runner.py, a what-if)."""
-    if executor == 'events':
-        cmd = [sys.executable, str(HERE.parent / 'events_runner.py'), name]
+    """The node's console script (EventsExecutor, as shipped), or with ``executor='single'``
+    the same node spun by a SingleThreadedExecutor (bench/single_runner.py, a what-if)."""
+    if executor == 'single':
+        cmd = [sys.executable, str(HERE.parent / 'single_runner.py'), name]
     else:
         cmd = [str(bin_dir / name)]
     cmd += ['--ros-args', '--params-file', str(config)]

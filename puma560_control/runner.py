@@ -13,7 +13,7 @@ from rclpy.signals import SignalHandlerOptions
 __all__ = ['run']
 
 
-def run(node_class, args=None) -> int:
+def run(node_class, args=None, executor_class=EventsExecutor) -> int:
     """
     Init rclpy, build the node, spin until SIGINT (Ctrl-C), SIGTERM or an external
     shutdown, clean up, exit 0. A bad parameter (ValueError from the constructor) is
@@ -25,9 +25,10 @@ def run(node_class, args=None) -> int:
     layer as an unrelated RuntimeError. SIGINT is handled explicitly because a process
     started in the background by a shell inherits SIGINT ignored.
 
-    The executor is rclpy's EventsExecutor, the cheapest here (an idle spin_once costs
-    ~70 us against ~270 us for the SingleThreadedExecutor; bench/bench_servo_loop.py), driven
-    by a spin_once loop because its spin() does not return on shutdown.
+    The executor (``executor_class``) is rclpy's EventsExecutor, the cheapest here (an idle
+    spin_once costs ~70 us against ~270 us for the SingleThreadedExecutor;
+    bench/bench_servo_loop.py), driven by a spin_once loop because its spin() does not return
+    on shutdown.
     """
     stop = []
 
@@ -43,7 +44,7 @@ def run(node_class, args=None) -> int:
         print(f'{node_class.__name__}: bad parameter: {exc}', file=sys.stderr)
         rclpy.try_shutdown()
         return 2
-    executor = EventsExecutor()
+    executor = executor_class()
     executor.add_node(node)
     try:
         while not stop and rclpy.ok():
