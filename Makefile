@@ -28,8 +28,13 @@ bench: venv
 		echo "== $$f"; $(VPY) $$f; \
 	done
 
-demo:  # placeholder; the real target will depend on venv
-	@echo 'demo: not yet implemented (see issue 4)'; exit 1
+# The closed loop as three processes, recorded and drawn (puma560_control/demo.py):
+# `make demo`, `make demo MODE=pd OUT=pd.png`, `make demo MODE=all`.
+OUT  ?= demo.png
+MODE ?= computed_torque
+
+demo: venv
+	$(VPY) -m puma560_control.demo --out $(OUT) --mode $(MODE)
 
 lint: venv
 	$(VENV)/bin/ruff check .

@@ -8,8 +8,9 @@ torque actually applied after saturation [N m]).
 
 Clock modes (parameter ``clock_mode``):
 
-- ``realtime``: a wall timer at ``publish_rate_hz`` advances the plant by one period per
-  tick, holding the latest command, and publishes the state stamped with the ROS clock.
+- ``realtime``: a wall timer at ``publish_rate_hz`` advances the plant, holding the latest
+  command, by as many periods as the wall clock has run (so plant time keeps pace with wall
+  time when ticks are late), and publishes the state stamped with the ROS clock.
 - ``lockstep``: simulated time. The node publishes ``/clock`` and the state at t_k, then
   waits for the servo's command; when it arrives it advances to t_{k+1} = t_k + 1 /
   ``publish_rate_hz`` and publishes again. If no command arrives within
@@ -60,6 +61,7 @@ from .validation import RejectionLog, check_effort_command
 __all__ = ['ArmSim', 'main', 'JOINT_NAMES', 'STATE_QOS', 'INPUT_QOS']
 
 JOINT_NAMES = [f'joint_{i}' for i in range(1, 7)]
+MAX_CATCH_UP = 20  # real time: most periods integrated in one tick
 STATE_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)  # publishers
 INPUT_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)  # see the docstring
 
@@ -116,6 +118,8 @@ class ArmSim(Node):
         self.last_command_time = 0.0  # simulated time of the last valid command
         self.braking = True  # as on a real PUMA: brakes on until the controller commands
         self.steps = 0
+        self.overruns = 0  # real time: periods skipped after a stall
+        self._wall0: float | None = None  # real time: steady time of plant time 0
         self.rejections = RejectionLog(self.get_logger().warn)
         self.timeouts = 0
         self._pending = False  # lockstep: a command arrived for the current period
@@ -157,7 +161,7 @@ class ArmSim(Node):
         return self.rejections.total('effort_commands')
 
     # -- time --------------------------------------------------------------------------
-    def _advance(self) -> None:
+    def _advance(self, publish: bool = True) -> None:
         """One period with the held command (or the brakes), then publish."""
         if (self.brake_timeout > 0 and not self.braking
                 and self.plant.time - self.last_command_time > self.brake_timeout):
@@ -172,9 +176,33 @@ class ArmSim(Node):
         else:
             self.plant.step(self.command, self.dt)
         self.steps += 1
-        self.publish_state()
+        if publish:
+            self.publish_state()
 
     def _on_tick(self) -> None:
+        """
+        Real time: advance by as many periods as the wall (steady) clock has run since the
+        start, so plant time keeps pace with wall time when ticks come late on a loaded
+        machine (the servo samples its reference at the states' wall-clock stamps). At most
+        ``MAX_CATCH_UP`` periods per tick; a longer stall is skipped over, counted in
+        ``overruns`` and logged (throttled), rather than replayed at full speed.
+        """
+        now = time.monotonic()
+        if self._wall0 is None:
+            self._wall0 = now - self.plant.time
+        due = int((now - self._wall0 - self.plant.time) / self.dt + 0.5)
+        if due > MAX_CATCH_UP:
+            skipped = due - MAX_CATCH_UP
+            self.overruns += skipped
+            self._wall0 += skipped * self.dt
+            self.get_logger().warn(f'real time: {skipped} period(s) behind the wall clock '
+                                   'skipped (the machine stalled this node)',
+                                   throttle_duration_sec=5.0)  # fmt: skip
+            due = MAX_CATCH_UP
+        if due <= 0:
+            return
+        for _ in range(due - 1):
+            self._advance(publish=False)
         self._advance()
 
     def _on_watchdog(self) -> None:

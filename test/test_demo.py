@@ -1,0 +1,151 @@
+"""
+``python -m puma560_control.demo --quick``: the three nodes as processes, a small move and
+back, the table and the figure. Plus the demo's statistics on synthetic recordings (no ROS).
+"""
+
+import math
+import re
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from puma560_control.dac import DAC
+from puma560_control.demo import (
+    QUICK,
+    accepted_goals,
+    format_table,
+    move_starts,
+    pick_domain,
+    plot_comparison,
+    plot_run,
+    summarize,
+)
+from puma560_dynamics.parameters import MAX_TORQUE
+
+ROOT = Path(__file__).resolve().parents[1]
+ROW = re.compile(r'^joint_([1-6])\s+(\S+)\s+(\S+)\s+(\S+)\s+(\d+)\s*$', re.M)
+SERVO = re.compile(r'^servo rate\s+(\S+) Hz\s+\(~/error', re.M)
+DYNAMICS = re.compile(r'^dynamics rate\s+(\S+) Hz', re.M)
+
+
+@pytest.mark.processes
+def test_quick_demo_prints_the_table_and_draws(tmp_path):
+    out = tmp_path / 'd.png'
+    cmd = [sys.executable, '-m', 'puma560_control.demo', '--quick', '--out', str(out)]
+    p = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                         text=True)  # fmt: skip
+    try:
+        stdout, stderr = p.communicate(timeout=150)
+    except subprocess.TimeoutExpired:
+        p.send_signal(signal.SIGINT)  # let the demo stop its nodes (no SIGKILL: orphans)
+        stdout, stderr = p.communicate(timeout=30)
+        pytest.fail(f'the demo took more than 150 s\n{stdout}\n{stderr}')
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+    r = subprocess.CompletedProcess(cmd, p.returncode, stdout, stderr)
+    text = f'--- stdout\n{r.stdout}\n--- stderr\n{r.stderr}'
+    assert r.returncode == 0, text
+    rows = ROW.findall(r.stdout)
+    assert [int(j) for j, *_ in rows] == [1, 2, 3, 4, 5, 6], text
+    for _, e_max, e_rms, peak, _sat in rows:
+        e_max, e_rms, peak = float(e_max), float(e_rms), float(peak)
+        assert all(math.isfinite(x) for x in (e_max, e_rms, peak)), text
+        # [deg]: RMS over the motion below 1 deg (the quick move is 10 deg at most); the
+        # max is bounded loosely: it grows with CPU contention (real time, shared cores)
+        assert 0.0 < e_rms < 1.0, text
+        assert e_rms <= e_max < 5.0, text
+        assert 0.0 < peak <= 1.0, text  # the arm moved; the D/A caps it at Table 7's maximum
+    servo_hz = float(SERVO.search(r.stdout).group(1))
+    # The loop ran (configured 1000 Hz). Rates are measured by bench/bench_servo_loop.py, not
+    # asserted here: on a loaded shared 2-core machine they fall to a few hundred Hz.
+    assert servo_hz > 50.0, text
+    assert float(DYNAMICS.search(r.stdout).group(1)) > 0.0, text
+    assert out.exists() and out.stat().st_size > 10_000
+    assert 'move 2/2' in r.stderr  # progress was shown
+    assert 'all exited 0' in r.stderr
+
+
+def synthetic_recording(n=1001, rate=1000.0, t_start=100.0):
+    """A 1 s recording at ``rate``: error e_j = 0.001 (j + 1) sin(2 pi t) rad, commands
+    at 0.5 max except joint 1, which sits at D/A code -2048 for the last 10 periods."""
+    t = t_start + np.arange(n) / rate
+    e = 0.001 * np.outer(np.sin(2 * np.pi * (t - t_start)), np.arange(1, 7))
+    cmd = np.tile(0.5 * np.asarray(MAX_TORQUE), (n, 1))
+    cmd[-10:, 0] = -2048 * DAC().lsb[0]
+    zeros = np.zeros((n, 6))
+    stream = {'recv': t + 0.002, 'stamp': t, 'position': e, 'velocity': zeros, 'effort': cmd}
+    state = {**stream, 'position': zeros, 'effort': cmd}
+    terms = {'recv': t[::4] + 0.001, 'stamp': t[::4]}
+    return {'err': stream, 'ref': stream, 'state': state, 'terms': terms}
+
+
+def test_summarize_on_a_synthetic_recording():
+    rec = synthetic_recording()
+    s = summarize(rec, [(100.0, 101.0)], 101.0)
+    amp = np.rad2deg(0.001 * np.arange(1, 7))
+    # a sine's max is its amplitude, its RMS over whole periods amplitude / sqrt 2
+    np.testing.assert_allclose(s['e_max'], amp, rtol=1e-5)
+    np.testing.assert_allclose(s['e_rms'], amp / np.sqrt(2), rtol=1e-3)
+    np.testing.assert_allclose(s['peak'], [1.0, 0.5, 0.5, 0.5, 0.5, 0.5], rtol=1e-12)
+    assert s['saturated'].tolist() == [10, 0, 0, 0, 0, 0]
+    assert s['servo_hz'] == pytest.approx(1000.0, rel=1e-6)
+    assert s['servo_p50_ms'] == pytest.approx(1.0, rel=1e-6)
+    assert s['dyn_hz'] == pytest.approx(250.0, rel=1e-6)
+    assert s['latency_ms'] == pytest.approx(2.0, rel=1e-6)
+    table = format_table('computed_torque', s)
+    assert len(ROW.findall(table)) == 6
+    assert float(SERVO.search(table).group(1)) == pytest.approx(1000.0, abs=0.1)
+
+
+def test_summarize_counts_only_the_windows():
+    rec = synthetic_recording()
+    s = summarize(rec, [(100.0, 100.25), (100.5, 100.75)], 101.0)  # before joint 1 saturates
+    assert s['saturated'].tolist() == [0] * 6
+    assert s['moves_s'] == pytest.approx(0.5)
+    # |sin| peaks at 0.25 s, inside the first window
+    np.testing.assert_allclose(s['e_max'], np.rad2deg(0.001 * np.arange(1, 7)), rtol=1e-5)
+    # rates over the whole run, from the first window's start: receive times 100.002 ...
+    assert s['servo_n'] == 999
+
+
+def test_move_starts_finds_each_goals_onset():
+    rec = synthetic_recording()
+    moving = np.zeros(1001, dtype=bool)
+    moving[100:400] = moving[600:900] = True
+    rec['ref'] = {**rec['ref'], 'velocity': np.where(moving[:, None], 0.1, 0.0) * np.ones(6)}
+    t = rec['ref']['stamp']
+    assert move_starts(rec, [t[50], t[450]]) == [t[99], t[599]]
+    assert move_starts(rec, [t[950]]) == [t[950]]  # never moved after it: the send time
+
+
+def test_accepted_goals_from_the_servo_log():
+    log = (
+        '[INFO] [1797286098.207592331] [servo_node]: servo_node: ControlLaw(...)\n'
+        '[INFO] [1797286098.224323907] [servo_node]: goal accepted: 1 point(s), ends at 2.000 s\n'
+        '[WARN] [1797286098.235836956] [servo_node]: goal rejected: no joint state received yet\n'
+        '[INFO] [1797286107.603608526] [servo_node]: goal accepted: 1 point(s), ends at 2.000 s\n'
+    )
+    assert accepted_goals(log) == pytest.approx([1797286098.224323907, 1797286107.603608526])
+
+
+def test_pick_domain_avoids_this_environment(monkeypatch):
+    monkeypatch.setenv('ROS_DOMAIN_ID', '7')
+    domains = {pick_domain() for _ in range(300)}
+    assert 7 not in domains and 0 not in domains
+    assert domains <= set(range(1, 201))
+
+
+def test_figures_from_a_synthetic_recording(tmp_path):
+    rec = synthetic_recording()
+    s = summarize(rec, [(100.0, 100.5), (100.5, 101.0)], 101.0)
+    plot_run(rec, s, 'pd', [100.0, 100.5], 101.0, tmp_path / 'run.png', 'synthetic')
+    runs = {m: {'rec': rec, 'stats': s, 'starts': [100.0, 100.5]} for m in ('pd', 'pd_gravity')}
+    plot_comparison(runs, QUICK, tmp_path / 'cmp.png', 'synthetic')
+    for name in ('run.png', 'cmp.png'):
+        assert (tmp_path / name).stat().st_size > 10_000
