@@ -31,7 +31,6 @@ import hashlib
 import importlib.util
 import json
 import os
-import platform
 import shutil
 import sys
 import time
@@ -84,6 +83,7 @@ from puma560_dynamics.trig import trig  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+import benchutil  # noqa: E402
 import pinocchio as pin  # noqa: E402
 from pinocchio_model import pinocchio_model  # noqa: E402
 
@@ -524,35 +524,16 @@ def us(t):
 
 
 def machine_info():
-    cpu = 'unknown'
-    try:
-        for line in Path('/proc/cpuinfo').read_text().splitlines():
-            if line.startswith('model name'):
-                cpu = line.split(':', 1)[1].strip()
-                break
-    except OSError:
-        pass
-    try:
-        affinity = len(os.sched_getaffinity(0))
-    except AttributeError:
-        affinity = None
-    try:
-        load = os.getloadavg()
-    except OSError:
-        load = None
-    return {
-        'cpu': cpu,
+    """benchutil's machine description, plus the versions and cache this benchmark uses."""
+    info = benchutil.machine_info()
+    info.update({
         'numba_cache_dir': os.environ.get('NUMBA_CACHE_DIR'),
-        'cores': os.cpu_count(),
-        'cores_usable': affinity,
-        'loadavg_at_start': load,
-        'platform': platform.platform(),
-        'python': platform.python_version(),
         'numpy': np.__version__,
         'numba': numba.__version__,
         'pinocchio': pin.__version__,
         'puma560_dynamics': puma560_dynamics.__version__,
-    }
+    })  # fmt: skip
+    return info
 
 
 def main(argv=None):
