@@ -54,7 +54,7 @@ from std_msgs.msg import Float64MultiArray
 from puma560_dynamics.parameters import BREAKAWAY_TORQUE
 
 from .node_params import Param, declare_parameters, length, non_negative, one_of, positive
-from .plant import Plant, PlantConfig, plant_parameters
+from .plant import STICTION_VELOCITY, VISCOUS_FRICTION, Plant, PlantConfig, plant_parameters
 from .runner import run
 from .validation import RejectionLog, check_effort_command
 
@@ -79,10 +79,10 @@ PARAMS = [
     Param('friction', True, 'simulate Coulomb (breakaway) and viscous friction', 'bool'),
     Param('coulomb_friction', list(BREAKAWAY_TORQUE), 'breakaway torque per joint [N m] '
           '(Table 7)', 'floats', length(6, non_negative)),
-    Param('viscous_friction', [2.0, 2.0, 1.0, 0.3, 0.3, 0.3], 'viscous coefficient per joint '
+    Param('viscous_friction', list(VISCOUS_FRICTION), 'viscous coefficient per joint '
           '[N m s/rad] (assumed; not in the paper)', 'floats', length(6, non_negative)),
-    Param('stiction_velocity', 0.02, 'velocity scale of the regularised Coulomb term [rad/s]',
-          'float', positive),
+    Param('stiction_velocity', STICTION_VELOCITY, 'velocity scale of the regularised Coulomb '
+          'term [rad/s]', 'float', positive),
     Param('substeps', 1, 'RK4 steps per period', 'int', positive),
     Param('perturbation_seed', -1, 'seed for perturbing the plant parameters within the '
           "paper's tolerances; -1: the measured parameters", 'int'),

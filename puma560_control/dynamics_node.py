@@ -35,7 +35,7 @@ from puma560_dynamics import ExplicitModel
 from .arm_sim import INPUT_QOS, JOINT_NAMES, STATE_QOS
 from .node_params import Param, declare_parameters, length, one_of, positive
 from .runner import run
-from .state_input import JointStateInput, next_due
+from .state_input import Decimator, JointStateInput
 from .terms_msg import pack_terms
 from .validation import RejectionLog
 
@@ -65,7 +65,7 @@ class DynamicsNode(Node):
         self.state = JointStateInput(p['joint_names'])
         self.rejections = RejectionLog(self.get_logger().warn)
         self.published = 0
-        self._next_due: float | None = None
+        self.schedule = Decimator(self.period)
         self.pub = self.create_publisher(Float64MultiArray, 'dynamics_terms', STATE_QOS)
         self.by_state = p['trigger'] == 'joint_state'
         self.create_subscription(JointState, 'joint_states', self._on_state,
@@ -83,15 +83,12 @@ class DynamicsNode(Node):
             self.rejections.reject('joint_states', reason)
             return
         if self.state.restarts != restarts:
-            self._next_due = None
+            self.schedule.reset()
             self.get_logger().warn('joint_states: no valid state for '
                                    f'{self.state.restart_after_s:g} s, then an older stamp: '
                                    'taking the stream as restarted')  # fmt: skip
-        if self.by_state:
-            t = self.state.stamp
-            if self._next_due is None or t >= self._next_due - 1e-9:
-                self._evaluate()
-                self._next_due = next_due(self._next_due, t, self.period)
+        if self.by_state and self.schedule.due(self.state.stamp):
+            self._evaluate()
 
     def _evaluate(self) -> None:
         if not self.state.valid:

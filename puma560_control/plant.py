@@ -24,7 +24,12 @@ import numpy as np
 from puma560_dynamics import MEASURED, ExplicitModel, Parameters, forward_dynamics, rk4_step
 from puma560_dynamics.parameters import BREAKAWAY_TORQUE, MAX_TORQUE
 
-__all__ = ['PlantConfig', 'Plant', 'plant_parameters']
+__all__ = ['PlantConfig', 'Plant', 'plant_parameters', 'VISCOUS_FRICTION', 'STICTION_VELOCITY']
+
+# Not in the paper: assumed viscous coefficients [N m s/rad] (the simulator's and, by
+# default, the servo's estimate) and the regularisation of the Coulomb term [rad/s].
+VISCOUS_FRICTION = (2.0, 2.0, 1.0, 0.3, 0.3, 0.3)
+STICTION_VELOCITY = 0.02
 
 
 def plant_parameters(
@@ -60,9 +65,9 @@ class PlantConfig:
     params: Parameters = field(default_factory=lambda: MEASURED)
     max_torque: np.ndarray = field(default_factory=lambda: MAX_TORQUE.copy())  # [N m]
     coulomb: np.ndarray = field(default_factory=lambda: BREAKAWAY_TORQUE.copy())  # [N m]
-    viscous: np.ndarray = field(default_factory=lambda: np.array([2.0, 2.0, 1.0, 0.3, 0.3, 0.3]))
+    viscous: np.ndarray = field(default_factory=lambda: np.array(VISCOUS_FRICTION))
     friction: bool = True
-    stiction_velocity: float = 0.02  # v_s [rad/s]
+    stiction_velocity: float = STICTION_VELOCITY  # v_s [rad/s]
     substeps: int = 1  # RK4 steps per call of step()
 
     def __post_init__(self):

@@ -93,12 +93,14 @@ from trajectory_msgs.msg import JointTrajectory
 from puma560_dynamics import ExplicitModel
 from puma560_dynamics.parameters import BREAKAWAY_TORQUE, MAX_TORQUE
 
+from . import trajectory as T
 from .arm_sim import INPUT_QOS, JOINT_NAMES, STATE_QOS
 from .control_law import MODES, ControlLaw, friction_feedforward, gains_from_bandwidth
 from .dac import DAC
 from .node_params import Param, declare_parameters, length, non_negative, one_of, positive
+from .plant import STICTION_VELOCITY, VISCOUS_FRICTION
 from .runner import run
-from .state_input import JointStateInput, next_due
+from .state_input import Decimator, JointStateInput
 from .terms_msg import unpack_terms
 from .trajectory import (
     Goal,
@@ -140,20 +142,20 @@ PARAMS = [
     Param('friction_compensation', True, 'add the friction feedforward (all modes)', 'bool'),
     Param('coulomb_friction', list(BREAKAWAY_TORQUE), "controller's breakaway torques [N m] "
           '(Table 7)', 'floats', length(6, non_negative)),
-    Param('viscous_friction', [2.0, 2.0, 1.0, 0.3, 0.3, 0.3], "controller's viscous "
+    Param('viscous_friction', list(VISCOUS_FRICTION), "controller's viscous "
           'coefficients [N m s/rad]', 'floats', length(6, non_negative)),
-    Param('friction_velocity', 0.02, 'velocity scale of the Coulomb feedforward [rad/s]',
-          'float', positive),
+    Param('friction_velocity', STICTION_VELOCITY, 'velocity scale of the Coulomb feedforward '
+          '[rad/s]', 'float', positive),
     Param('joint_names', JOINT_NAMES, 'joint names, in model order', 'strs', length(6)),
-    Param('position_min_deg', [-160.0, -225.0, -45.0, -110.0, -100.0, -266.0],
+    Param('position_min_deg', list(T.POSITION_MIN_DEG),
           'lower joint limits [deg]', 'floats', length(6)),
-    Param('position_max_deg', [160.0, 45.0, 225.0, 170.0, 100.0, 266.0],
+    Param('position_max_deg', list(T.POSITION_MAX_DEG),
           'upper joint limits [deg]', 'floats', length(6)),
-    Param('max_velocity', [2.0, 2.0, 2.0, 4.0, 4.0, 4.0], 'trajectory velocity limits [rad/s]',
+    Param('max_velocity', list(T.MAX_VELOCITY), 'trajectory velocity limits [rad/s]',
           'floats', length(6, positive)),
-    Param('max_acceleration', [5.0, 5.0, 5.0, 10.0, 10.0, 10.0], 'trajectory acceleration '
+    Param('max_acceleration', list(T.MAX_ACCELERATION), 'trajectory acceleration '
           'limits [rad/s^2]', 'floats', length(6, positive)),
-    Param('max_jerk', [30.0, 30.0, 30.0, 60.0, 60.0, 60.0], 'trajectory jerk limits '
+    Param('max_jerk', list(T.MAX_JERK), 'trajectory jerk limits '
           '[rad/s^3]', 'floats', length(6, positive)),
     Param('max_points', 1000, 'largest accepted goal [points]', 'int', positive),
     Param('nominal_configuration', [0.0] * 6, 'q [rad] whose A diagonal sets the PD '
@@ -246,7 +248,7 @@ class ServoNode(Node):
         self._stale_logged = False
         self._stale_unlogged = 0
         self._fresh_since: float | None = None
-        self._next_due: float | None = None
+        self.schedule = Decimator(self.period)
         self.stats = {'periods': 0, 'saturated': 0, 'local_evaluations': 0, 'goals': 0,
                       'rejected_goals': 0, 'rejected_terms': 0, 'rejected_states': 0,
                       'stale_events': 0, 'stretched_goals': 0, 'state_lost_events': 0,
@@ -285,11 +287,8 @@ class ServoNode(Node):
         elif self.lost_since is not None or self.state.restarts != restarts:
             self._resume(last_stamp, self.state.accepted_at - last_wall,
                          self.state.restarts != restarts)  # fmt: skip
-        if self.by_state:
-            t = self.state.stamp
-            if self._next_due is None or t >= self._next_due - 1e-9:
-                self._step()
-                self._next_due = next_due(self._next_due, t, self.period)
+        if self.by_state and self.schedule.due(self.state.stamp):
+            self._step()
 
     def _on_terms(self, msg: Float64MultiArray) -> None:
         try:
@@ -363,7 +362,7 @@ class ServoNode(Node):
         self.released = False
         self.traj = reference_from_state(self.state.q, self.state.qd, self.state.stamp,
                                          self.limits)  # fmt: skip
-        self._next_due = None
+        self.schedule.reset()
         why = 'joint_states restarted (an older stamp after the outage)' if restarted else (
             'joint_states back')
         self.get_logger().warn(f'{why} after {outage:.3f} s without a valid state: resuming '

@@ -25,7 +25,7 @@ import numpy as np
 
 from .validation import StampMonotonic, map_joint_state
 
-__all__ = ['JointStateInput', 'stamp_seconds', 'next_due']
+__all__ = ['JointStateInput', 'stamp_seconds', 'next_due', 'Decimator']
 
 
 def stamp_seconds(stamp) -> float:
@@ -45,6 +45,28 @@ def next_due(due: float | None, t: float, period: float) -> float:
     if due <= t + 1e-9:
         due += (math.floor((t + 1e-9 - due) / period) + 1) * period
     return due
+
+
+class Decimator:
+    """
+    The ``trigger: joint_state`` schedule of a node running at ``period`` [s]: act on a
+    joint state iff its stamp reaches the next due time (:func:`next_due`).
+    ``reset()`` starts over from the next state (after a stream restart or an outage).
+    """
+
+    def __init__(self, period: float):
+        self.period = period
+        self._due: float | None = None
+
+    def due(self, t: float) -> bool:
+        """Whether the state stamped t [s] is due; if so, the schedule moves past it."""
+        if self._due is not None and t < self._due - 1e-9:
+            return False
+        self._due = next_due(self._due, t, self.period)
+        return True
+
+    def reset(self) -> None:
+        self._due = None
 
 
 class JointStateInput:

@@ -70,6 +70,7 @@ __all__ = [
     'MAX_SEGMENT_DURATION',
     'STRETCH_TOLERANCE',
     'JointLimits',
+    'PUMA560_LIMITS',
     'GoalRejected',
     'TrajectoryPoint',
     'Goal',
@@ -120,6 +121,17 @@ class JointLimits:
     def n(self) -> int:
         """Number of joints."""
         return self.position_min.shape[0]
+
+
+# The PUMA 560's usual joint ranges and this project's trajectory limits (module docstring):
+# the servo's parameter defaults and the tests' limits.
+POSITION_MIN_DEG = (-160.0, -225.0, -45.0, -110.0, -100.0, -266.0)
+POSITION_MAX_DEG = (160.0, 45.0, 225.0, 170.0, 100.0, 266.0)
+MAX_VELOCITY = (2.0, 2.0, 2.0, 4.0, 4.0, 4.0)  # [rad/s]
+MAX_ACCELERATION = (5.0, 5.0, 5.0, 10.0, 10.0, 10.0)  # [rad/s^2]
+MAX_JERK = (30.0, 30.0, 30.0, 60.0, 60.0, 60.0)  # [rad/s^3]
+PUMA560_LIMITS = JointLimits(np.deg2rad(POSITION_MIN_DEG), np.deg2rad(POSITION_MAX_DEG),
+                             MAX_VELOCITY, MAX_ACCELERATION, MAX_JERK)  # fmt: skip
 
 
 class GoalRejected(ValueError):

@@ -17,6 +17,7 @@ import pytest
 from puma560_control.trajectory import (
     INVALID_JOINTS,
     MAX_SEGMENT_DURATION,
+    PUMA560_LIMITS,
     Goal,
     GoalRejected,
     JointLimits,
@@ -26,13 +27,7 @@ from puma560_control.trajectory import (
 )
 
 NAMES = [f'joint_{i}' for i in range(1, 7)]
-LIMITS = JointLimits(
-    position_min=np.deg2rad([-160.0, -225.0, -45.0, -110.0, -100.0, -266.0]),
-    position_max=np.deg2rad([160.0, 45.0, 225.0, 170.0, 100.0, 266.0]),
-    velocity=[2.0, 2.0, 2.0, 4.0, 4.0, 4.0],
-    acceleration=[5.0, 5.0, 5.0, 10.0, 10.0, 10.0],
-    jerk=[30.0, 30.0, 30.0, 60.0, 60.0, 60.0],
-)
+LIMITS = PUMA560_LIMITS
 REST = (np.zeros(6), np.zeros(6), np.zeros(6))
 RTOL = 1e-9
 

@@ -10,7 +10,12 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from puma560_control.trajectory import JointLimits, Trajectory, TrajectoryPoint, validate_goal
+from puma560_control.trajectory import (
+    PUMA560_LIMITS,
+    Trajectory,
+    TrajectoryPoint,
+    validate_goal,
+)
 from puma560_control.validation import (
     StampMonotonic,
     check_effort_command,
@@ -19,13 +24,7 @@ from puma560_control.validation import (
 )
 
 NAMES = [f'joint_{i}' for i in range(1, 7)]
-LIMITS = JointLimits(
-    position_min=np.deg2rad([-160.0, -225.0, -45.0, -110.0, -100.0, -266.0]),
-    position_max=np.deg2rad([160.0, 45.0, 225.0, 170.0, 100.0, 266.0]),
-    velocity=[2.0, 2.0, 2.0, 4.0, 4.0, 4.0],
-    acceleration=[5.0, 5.0, 5.0, 10.0, 10.0, 10.0],
-    jerk=[30.0, 30.0, 30.0, 60.0, 60.0, 60.0],
-)
+LIMITS = PUMA560_LIMITS
 
 
 def test_map_joint_state_reorders():
