@@ -51,10 +51,11 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
+from puma560_dynamics.friction import STICTION_VELOCITY, VISCOUS_FRICTION
 from puma560_dynamics.parameters import BREAKAWAY_TORQUE
 
 from .node_params import Param, declare_parameters, length, non_negative, one_of, positive
-from .plant import STICTION_VELOCITY, VISCOUS_FRICTION, Plant, PlantConfig, plant_parameters
+from .plant import Plant, PlantConfig, plant_parameters
 from .runner import run
 from .validation import RejectionLog, check_effort_command
 

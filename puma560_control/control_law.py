@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from puma560_dynamics.friction import friction_torque
 from puma560_dynamics.rne import PAIRS
 
 __all__ = [
@@ -227,11 +228,12 @@ def friction_feedforward(qd_ref, coulomb, viscous, velocity_scale: float) -> np.
     """
     Friction torque to add to the command [N m], (6,): coulomb (6,) [N m] (breakaway,
     Table 7) * tanh(qd_ref / velocity_scale) + viscous (6,) [N m s/rad] * qd_ref, with
-    qd_ref (6,) [rad/s] the reference velocity and velocity_scale [rad/s] > 0.
+    qd_ref (6,) [rad/s] the reference velocity and velocity_scale [rad/s] > 0: the law of
+    :func:`puma560_dynamics.friction.friction_torque` (the simulator's), checked.
     """
     qd_ref = _array(qd_ref, 'qd_ref', (6,))
     coulomb = _array(coulomb, 'coulomb', (6,))
     viscous = _array(viscous, 'viscous', (6,))
     if not np.isfinite(velocity_scale) or velocity_scale <= 0:
         raise ValueError(f'velocity_scale must be > 0, got {velocity_scale}')
-    return coulomb * np.tanh(qd_ref / velocity_scale) + viscous * qd_ref
+    return friction_torque(qd_ref, coulomb, viscous, velocity_scale)

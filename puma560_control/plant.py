@@ -22,14 +22,15 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from puma560_dynamics import MEASURED, ExplicitModel, Parameters, forward_dynamics, rk4_step
-from puma560_dynamics.parameters import BREAKAWAY_TORQUE, MAX_TORQUE
+from puma560_dynamics.friction import (
+    BREAKAWAY_TORQUE,
+    STICTION_VELOCITY,
+    VISCOUS_FRICTION,
+    friction_torque,
+)
+from puma560_dynamics.parameters import MAX_TORQUE
 
 __all__ = ['PlantConfig', 'Plant', 'plant_parameters', 'VISCOUS_FRICTION', 'STICTION_VELOCITY']
-
-# Not in the paper: assumed viscous coefficients [N m s/rad] (the simulator's and, by
-# default, the servo's estimate) and the regularisation of the Coulomb term [rad/s].
-VISCOUS_FRICTION = (2.0, 2.0, 1.0, 0.3, 0.3, 0.3)
-STICTION_VELOCITY = 0.02
 
 
 def plant_parameters(
@@ -112,7 +113,7 @@ class Plant:
         c = self.config
         if not c.friction:
             return np.zeros_like(qd)
-        return -(c.coulomb * np.tanh(qd / c.stiction_velocity) + c.viscous * qd)
+        return -friction_torque(qd, c.coulomb, c.viscous, c.stiction_velocity)
 
     def accel(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """qdd [rad/s^2] under motor torque tau [N m] and friction."""

@@ -91,14 +91,14 @@ from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
 from puma560_dynamics import ExplicitModel
-from puma560_dynamics.parameters import BREAKAWAY_TORQUE, MAX_TORQUE
+from puma560_dynamics.friction import BREAKAWAY_TORQUE, STICTION_VELOCITY, VISCOUS_FRICTION
+from puma560_dynamics.parameters import MAX_TORQUE
 
 from . import trajectory as T
 from .arm_sim import INPUT_QOS, JOINT_NAMES, STATE_QOS
 from .control_law import MODES, ControlLaw, friction_feedforward, gains_from_bandwidth
 from .dac import DAC
 from .node_params import Param, declare_parameters, length, non_negative, one_of, positive
-from .plant import STICTION_VELOCITY, VISCOUS_FRICTION
 from .runner import run
 from .state_input import Decimator, JointStateInput
 from .terms_msg import unpack_terms
