@@ -15,6 +15,8 @@ import random
 import sys
 from pathlib import Path
 
+from puma560_control.ros_domain import isolate
+
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / 'bench' / 'out'
 CONFIG = ROOT / 'config' / 'puma560.yaml'
@@ -22,14 +24,10 @@ BIN = Path(sys.executable).parent  # the venv's console scripts
 
 
 def isolate_ros(localhost: bool = True) -> int:
-    """A fresh ROS_DOMAIN_ID (1..200 keeps Fast DDS's ports valid; seeded by the pid so that
-    two runs at once differ) and, by default, discovery on loopback only. Call before
+    """A free ROS_DOMAIN_ID (:func:`puma560_control.ros_domain.pick_domain`: 1..101, not used
+    by a running participant) and, by default, discovery on loopback only. Call before
     importing rclpy. Returns the domain id."""
-    domain = random.Random(os.getpid() ^ 0x560).randint(1, 200)
-    os.environ['ROS_DOMAIN_ID'] = str(domain)
-    if localhost:
-        os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    return domain
+    return isolate(localhost=localhost, rng=random.Random(os.getpid() ^ 0x560))
 
 
 def machine_info() -> dict:

@@ -36,7 +36,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import random
 import re
 import shutil
 import signal
@@ -55,6 +54,7 @@ from puma560_dynamics.parameters import MAX_TORQUE
 
 from .control_law import MODES
 from .dac import DAC
+from .ros_domain import pick_domain
 
 __all__ = [
     'main',
@@ -94,39 +94,6 @@ QUICK = (Move((10.0, -5.0, 10.0, 5.0, 10.0, 10.0), 1.0), Move((0.0,) * 6, 1.0))
 
 class DemoError(RuntimeError):
     """The demo could not run (a node died, did not come up, ...); the message says why."""
-
-
-# -- ROS domain ------------------------------------------------------------------------------
-def _bound_udp_ports() -> set[int]:
-    ports = set()
-    for path in ('/proc/net/udp', '/proc/net/udp6'):
-        try:
-            lines = Path(path).read_text().splitlines()[1:]
-        except OSError:
-            continue
-        for line in lines:
-            fields = line.split()
-            if len(fields) > 1 and ':' in fields[1]:
-                ports.add(int(fields[1].rsplit(':', 1)[1], 16))
-    return ports
-
-
-def pick_domain(rng: random.Random | None = None) -> int:
-    """
-    A ROS domain id in 1..200 that is not this environment's ROS_DOMAIN_ID and whose DDS
-    port block (7400 + 250 d ... + 249, the RTPS well-known ports) has no bound UDP socket on
-    this machine, i.e. that no running participant uses.
-    """
-    rng = rng or random.Random()
-    taken = {0}
-    env = os.environ.get('ROS_DOMAIN_ID', '').strip()
-    if env.isdigit():
-        taken.add(int(env))
-    used_blocks = {(p - 7400) // 250 for p in _bound_udp_ports() if p >= 7400}
-    free = [d for d in range(1, 201) if d not in taken and d not in used_blocks]
-    if not free:
-        raise DemoError('no free ROS domain id in 1..200')
-    return rng.choice(free)
 
 
 def _config_file() -> Path:

@@ -6,6 +6,8 @@ runs at once (or a demo) never see each other's topics. Set before rclpy is impo
 import os
 import random
 
-# Domain ids 1..200 keep Fast DDS's ports valid; the pid makes parallel runs differ.
-os.environ['ROS_DOMAIN_ID'] = str(random.Random(os.getpid()).randint(1, 200))
-os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+from puma560_control.ros_domain import isolate
+
+# A domain no running participant uses (1..101: puma560_control.ros_domain); the pid seeds
+# the choice so that parallel runs started at the same moment still differ.
+isolate(localhost=True, rng=random.Random(os.getpid()))

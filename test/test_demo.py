@@ -19,7 +19,6 @@ from puma560_control.demo import (
     accepted_goals,
     format_table,
     move_starts,
-    pick_domain,
     plot_comparison,
     plot_run,
     summarize,
@@ -132,13 +131,6 @@ def test_accepted_goals_from_the_servo_log():
         '[INFO] [1797286107.603608526] [servo_node]: goal accepted: 1 point(s), ends at 2.000 s\n'
     )
     assert accepted_goals(log) == pytest.approx([1797286098.224323907, 1797286107.603608526])
-
-
-def test_pick_domain_avoids_this_environment(monkeypatch):
-    monkeypatch.setenv('ROS_DOMAIN_ID', '7')
-    domains = {pick_domain() for _ in range(300)}
-    assert 7 not in domains and 0 not in domains
-    assert domains <= set(range(1, 201))
 
 
 def test_figures_from_a_synthetic_recording(tmp_path):
