@@ -25,6 +25,7 @@ setup(
             'dynamics_node = puma560_control.dynamics_node:main',
             'servo_node = puma560_control.servo_node:main',
             'send_goal = puma560_control.send_goal:main',
+            'container = puma560_control.container:main',
         ],
     },
 )

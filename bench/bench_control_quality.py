@@ -18,10 +18,11 @@ model, printed Table A3 constants, configuration terms at 250 Hz (divider 4), 12
 friction in the plant and its feedforward in the servo, the plant on the measured
 parameters. Each other row changes one thing.
 
-The divider rows set the dynamics node's ``rate_hz`` to 1000 / divider and the servo's
-``stale_terms_s`` to max(0.02, 2 x divider / 1000) s, so that the servo never falls back to
-evaluating the model itself; the ``local ev.`` column counts the periods where it did
-(expected: 1, the very first period, before the first terms arrived; then 0). The
+The divider rows set the arm's ``decimation`` to the divider, the dynamics node's
+``rate_hz`` to 1000 / divider and the servo's ``stale_terms_s`` to
+max(0.02, 2 x divider / 1000) s, so that the servo never falls back to evaluating the model
+itself; the ``local ev.`` column counts the periods where it did (expected: 1, the very
+first period, before the first terms arrived; then 0). The
 ``terms age`` column is the age of the configuration terms the servo used, t - stamp of the
 joint state they were computed from [ms], mean and max over the motion.
 
@@ -57,9 +58,12 @@ SEEDS = (0, 1, 2, 3, 4)
 SERVO_HZ = 1000.0  # the servo (and plant) rate of the standard motion
 
 
-def divider_params(divider: int) -> tuple[dict, dict]:
+def divider_params(divider: int) -> tuple[dict, dict, dict]:
+    """(arm, dynamics, servo) parameters of a divider: the arm decimates its states for the
+    configuration node by the same factor, the node evaluates on each."""
     rate = SERVO_HZ / divider
-    return {'rate_hz': rate}, {'stale_terms_s': max(0.02, 2.0 / rate)}
+    return ({'decimation': divider}, {'rate_hz': rate},
+            {'stale_terms_s': max(0.02, 2.0 / rate)})  # fmt: skip
 
 
 def cases(quick: bool) -> list[dict]:
@@ -92,12 +96,13 @@ def cases(quick: bool) -> list[dict]:
     for d in (1, 32) if quick else DIVIDERS:
         if d == 4:
             continue  # = the baseline (same parameters)
-        dyn, servo = divider_params(d)
+        arm, dyn, servo = divider_params(d)
         rows.append(
             dict(
                 name=f'dynamics divider {d} ({SERVO_HZ / d:g} Hz)',
                 group='divider',
                 divider=d,
+                arm=arm,
                 servo=servo,
                 dynamics=dyn,
             )
@@ -135,7 +140,7 @@ def run_case(arm=None, servo=None, dynamics=None) -> tuple[dict, dict, np.ndarra
     """The standard motion (the schedule of ``run_standard_motion``, which returns only the
     record): the record, the servo's stats, and the age [s] of the terms used each period."""
     with LockstepLoop(arm=arm, servo=servo, dynamics=dynamics) as loop:
-        node = loop.servo
+        node = loop.servo.core
         ages = []
         inner = node.current_terms
 

@@ -6,8 +6,10 @@ arm_sim:
   ros__parameters:
     joint_names: [joint_1, joint_2, joint_3, joint_4, joint_5, joint_6]
     publish_rate_hz: 1000.0          # state rate = 1 / integration period [Hz]
+    decimation: 4                    # every 4th state on joint_states/decimated (Table 2)
     clock_mode: realtime             # realtime | lockstep (publishes /clock)
     lockstep_timeout_s: 0.2          # lockstep: wall time to wait for a command [s]
+    command_qos: best_effort         # effort_commands subscription: best_effort | reliable
     initial_position: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]   # [rad]
     friction: true
     coulomb_friction: [6.3, 5.5, 2.6, 1.3, 1.0, 1.2]     # breakaway torque [N m], Table 7
@@ -19,19 +21,27 @@ arm_sim:
     payload_mass: 0.0                # payload on link 6, unknown to the controller [kg]
     payload_com_z: 0.05              # its centre of gravity on the z6 axis [m]
     brake_timeout_s: 0.5             # no valid command for this long: brakes on [s]
+    diagnostics_period_s: 1.0        # loop statistics on /diagnostics [s]
+    thread_priority: 0               # 1..99: SCHED_FIFO (optional); 0: normal
+    cpu_affinity: []                 # CPUs to pin the loop to (optional); []: any
 
 dynamics_node:
   ros__parameters:
     rate_hz: 250.0                   # one update per four servo periods (Table 2)
     variant: full                    # full | abbreviated
     constants: table_a3              # table_a3 (printed) | measured (Table A2 on Tables 4-6)
-    trigger: timer                   # timer | joint_state
+    trigger: joint_state             # joint_state (on each due state) | timer
     joint_names: [joint_1, joint_2, joint_3, joint_4, joint_5, joint_6]
+    state_qos: best_effort           # best_effort | reliable
+    state_timeout_s: 0.5             # no valid state this long: a restarted stream is taken
+    diagnostics_period_s: 1.0        # [s]
+    thread_priority: 0
+    cpu_affinity: []
 
 servo_node:
   ros__parameters:
     rate_hz: 1000.0                  # [Hz]
-    trigger: timer                   # timer | joint_state
+    trigger: joint_state             # joint_state (the arm's states drive it) | timer
     mode: computed_torque            # computed_torque | pd_gravity | pd
     local_model: false               # true: evaluate A, B, C, g every period here
     variant: full                    # model for local evaluation
@@ -47,7 +57,7 @@ servo_node:
     friction_compensation: true      # feedforward tau_c tanh(qd_ref / v) + b qd_ref, all modes
     coulomb_friction: [6.3, 5.5, 2.6, 1.3, 1.0, 1.2]     # controller's estimate [N m], Table 7
     viscous_friction: [2.0, 2.0, 1.0, 0.3, 0.3, 0.3]     # controller's estimate [N m s/rad]
-    friction_velocity: 0.02          # [rad/s]
+    stiction_velocity: 0.02          # [rad/s]
     joint_names: [joint_1, joint_2, joint_3, joint_4, joint_5, joint_6]
     position_min_deg: [-160.0, -225.0, -45.0, -110.0, -100.0, -266.0]
     position_max_deg: [160.0, 45.0, 225.0, 170.0, 100.0, 266.0]
@@ -56,4 +66,9 @@ servo_node:
     max_jerk: [30.0, 30.0, 30.0, 60.0, 60.0, 60.0]            # [rad/s^3]
     max_points: 1000
     nominal_configuration: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]     # [rad], for the PD gains
+    state_qos: best_effort           # best_effort (real time) | reliable (lockstep)
+    observation_rate_hz: 250.0       # ~/reference, ~/error while subscribed [Hz]
+    diagnostics_period_s: 1.0        # [s]
     log_period_s: 5.0                # status line period [s]; 0: never
+    thread_priority: 0
+    cpu_affinity: []

@@ -605,7 +605,8 @@ def run_mode(mode: str, moves, progress: Progress) -> dict:
     procs = Processes(env, log_dir)
     rec = None
     ok = interrupted = False
-    ros = ['--ros-args', '--params-file', str(_config_file()), '-p', f'mode:={mode}']
+    ros = ['--ros-args', '--params-file', str(_config_file()), '-p', f'mode:={mode}', '-p',
+           'observation_rate_hz:=1000.0']
     result = {'domain': domain, 'settled': [], 'sent': [], 'log_dir': log_dir}
     try:
         progress.begin(f'ROS_DOMAIN_ID={domain}, starting {", ".join(NODES)}')
@@ -654,7 +655,8 @@ def run_mode(mode: str, moves, progress: Progress) -> dict:
                     rec.check()
             result.setdefault('cpu_send_goal', []).append(cpu)
             out = procs.log(f'send_goal_{k}')
-            m = re.search(r'settled: error \[deg\] (.*?); position \[deg\] (.*)', out)
+            m = re.search(r'settled: error to the goal \[deg\] (.*?); position \[deg\] (.*)',
+                          out)  # fmt: skip
             if code == 0 and m:
                 q = np.array([float(x) for x in m.group(2).split()])
                 off = np.abs(q - move.target_deg).max() if q.shape == (6,) else np.inf

@@ -6,37 +6,72 @@ than velocity and acceleration, so the terms that depend only on q are computed 
 ``rate_hz`` (default 250, once per four servo periods) while the servo multiplies them by the
 velocities and accelerations at its own, faster rate.
 
-Subscribes ``joint_states`` (sensor_msgs/JointState; names in any order, mapped; reliable,
-depth 1 with the timer trigger, 10 with the joint_state trigger: :mod:`arm_sim`'s QoS). A
-bad state (NaN/inf, wrong lengths, missing, duplicate or unknown names, a stamp going
-backwards) is rejected with a log throttled per reason and changes nothing: the terms keep
-being computed at the last valid state.
+Subscribes ``joint_states/decimated`` (arm_sim's every-``decimation``-th state: the node is
+not woken at the servo's rate for states it would not use; remap it to ``joint_states`` for
+an arm that publishes only that), names in any order, mapped. A bad state (NaN/inf, wrong
+lengths, missing, duplicate or unknown names, a stamp going backwards) is rejected with a
+log throttled per reason and changes nothing: the terms keep being computed at the last
+valid state. A stream that goes backwards after ``state_timeout_s`` without a valid state is
+taken as restarted (as the servo does).
 Publishes ``dynamics_terms`` (std_msgs/Float64MultiArray, layout in
 :mod:`puma560_control.terms_msg`: the terms with the configuration and the stamp of the
 joint state they were computed at), reliable, depth 1: the servo needs only the newest.
 
-Triggers (parameter ``trigger``): ``timer`` evaluates on a timer at ``rate_hz`` (ROS time,
-so simulated time with ``use_sim_time``); ``joint_state`` evaluates on the arrival of the
-first joint state whose stamp reaches the next multiple of 1 / ``rate_hz``, so in lockstep
-simulation the configurations used are exactly determined by the simulated time.
+Triggers (parameter ``trigger``): ``joint_state`` (default) evaluates on the arrival of the
+first joint state whose stamp reaches the next multiple of 1 / ``rate_hz``, so the terms are
+as fresh as the states (and in lockstep simulation the configurations used are exactly
+determined by the simulated time); ``timer`` evaluates on a timer at ``rate_hz`` (ROS time,
+so simulated time with ``use_sim_time``) at the latest state. In a container with arm_sim
+the arm hands the decimated states over directly (:meth:`DynamicsNode.on_state_in_process`),
+and with servo_node too, the terms go to the servo directly; the topics are still published
+for observers.
 """
 
 from __future__ import annotations
 
 import sys
+import time
+from collections.abc import Callable
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from puma560_dynamics import ExplicitModel
 
-from .arm_sim import INPUT_QOS, JOINT_NAMES, STATE_QOS
-from .node_params import Param, declare_parameters, length, one_of, positive
+from .contract import (
+    DIAGNOSTICS,
+    DIAGNOSTICS_QOS,
+    DYNAMICS_NODE,
+    DYNAMICS_TERMS,
+    JOINT_NAMES,
+    JOINT_STATES_DECIMATED,
+    STREAM_PUB_QOS,
+    STREAM_QOS_CHOICES,
+    DynamicsTerms,
+    JointStateWire,
+    loop_status,
+    pack_terms,
+    stream_qos,
+)
+from .kernels import read_joint_state
+from .loop_stats import LoopStats
+from .node_params import (
+    Param,
+    declare_parameters,
+    length,
+    non_negative,
+    one_of,
+    positive,
+    scheduling_params,
+)
 from .runner import run
+from .scheduling import apply_scheduling
 from .state_input import Decimator, JointStateInput
-from .terms_msg import pack_terms
 from .validation import RejectionLog
 
 __all__ = ['DynamicsNode', 'main', 'PARAMS']
@@ -47,10 +82,17 @@ PARAMS = [
           one_of('full', 'abbreviated')),
     Param('constants', 'table_a3', "'table_a3' (printed) or 'measured' (Table A2 on the "
           'measured parameters)', 'str', one_of('table_a3', 'measured')),
-    Param('trigger', 'timer', "'timer' or 'joint_state' (module docstring)", 'str',
-          one_of('timer', 'joint_state')),
-    Param('joint_names', JOINT_NAMES, 'expected joint names, in model order', 'strs',
+    Param('trigger', 'joint_state', "'joint_state' or 'timer' (module docstring)", 'str',
+          one_of('joint_state', 'timer')),
+    Param('joint_names', list(JOINT_NAMES), 'expected joint names, in model order', 'strs',
           length(6)),
+    Param('state_qos', 'best_effort', "joint state subscription: 'best_effort' (depth 1, "
+          "real time) or 'reliable' (depth 10, lockstep)", 'str', one_of(*STREAM_QOS_CHOICES)),
+    Param('state_timeout_s', 0.5, 'no valid joint state for this long (steady clock): a '
+          'stream going backwards is taken as restarted [s]', 'float', positive),
+    Param('diagnostics_period_s', 1.0, 'period of the loop statistics on /diagnostics [s]; '
+          '0: none', 'float', non_negative),
+    *scheduling_params(),
 ]  # fmt: skip
 
 
@@ -58,27 +100,66 @@ class DynamicsNode(Node):
     """Publishes the configuration-dependent terms (module docstring)."""
 
     def __init__(self, **kwargs):
-        super().__init__('dynamics_node', **kwargs)
+        super().__init__(DYNAMICS_NODE, **kwargs)
         p = declare_parameters(self, PARAMS)
         self.model = ExplicitModel(p['variant'], p['constants'])
         self.period = 1.0 / p['rate_hz']
-        self.state = JointStateInput(p['joint_names'])
+        self.state = JointStateInput(p['joint_names'], restart_after_s=p['state_timeout_s'])
         self.rejections = RejectionLog(self.get_logger().warn)
         self.published = 0
         self.schedule = Decimator(self.period)
-        self.pub = self.create_publisher(Float64MultiArray, 'dynamics_terms', STATE_QOS)
+        self.loop = LoopStats(self.period)
+        self._wire = JointStateWire(p['joint_names'])
+        self._listener: Callable[[DynamicsTerms], None] | None = None
+        self._last_stamp: float | None = None
+        self._slow_run, self._slow_warned = 0, False
+        self.pub = self.create_publisher(Float64MultiArray, DYNAMICS_TERMS, STREAM_PUB_QOS)
+        self.diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
         self.by_state = p['trigger'] == 'joint_state'
-        self.create_subscription(JointState, 'joint_states', self._on_state,
-                                 INPUT_QOS if self.by_state else STATE_QOS)  # fmt: skip
+        self.state_sub = self.create_subscription(JointState, JOINT_STATES_DECIMATED,
+                                                  self._on_state, stream_qos(p['state_qos']),
+                                                  raw=True)  # fmt: skip
         if not self.by_state:
-            self.create_timer(self.period, self._evaluate)
+            self.create_timer(self.period, self._on_timer)
+        if p['diagnostics_period_s'] > 0:
+            self.create_timer(p['diagnostics_period_s'], self._publish_diagnostics,
+                              clock=Clock(clock_type=ClockType.STEADY_TIME))  # fmt: skip
         self.model.terms(np.zeros(6))  # compile before the first period
+        for line in apply_scheduling(p['thread_priority'], p['cpu_affinity']):
+            self.get_logger().info(f'scheduling: {line}')
         self.get_logger().info(f'dynamics_node: {self.model!r} at {p["rate_hz"]:g} Hz '
                                f'({p["trigger"]})')  # fmt: skip
 
-    def _on_state(self, msg: JointState) -> None:
+    def _on_state(self, raw: bytes) -> None:
+        start = time.perf_counter()
+        q, qd = np.empty(6), np.empty(6)
+        ns = read_joint_state(np.frombuffer(raw, dtype=np.uint8), self._wire.names_blob, q, qd)
         restarts = self.state.restarts
-        reason = self.state.accept(msg)
+        if ns >= 0:
+            reason = self.state.accept_values(q, qd, ns)
+        else:  # not in the arm's own form: the complete checks (and their reasons)
+            reason = self.state.accept(deserialize_message(raw, JointState))
+        self._after_state(start, restarts, reason)
+
+    def on_state_in_process(self, q: np.ndarray, qd: np.ndarray, stamp_ns: int) -> None:
+        """A decimated state from the arm in this process (:class:`contract.StateListener`)."""
+        start = time.perf_counter()
+        restarts = self.state.restarts
+        self._after_state(start, restarts, self.state.accept_values(q, qd, stamp_ns))
+
+    def take_in_process(self) -> None:
+        """In a container with the arm: states arrive by direct calls, so the subscription
+        goes (no sample is taken twice)."""
+        if self.state_sub is not None:
+            self.destroy_subscription(self.state_sub)
+            self.state_sub = None
+        self.get_logger().info('in process: decimated joint states direct')
+
+    def attach_terms_listener(self, listener: Callable[[DynamicsTerms], None]) -> None:
+        """Hand every new set of terms to ``listener`` (the servo in this process)."""
+        self._listener = listener
+
+    def _after_state(self, start: float, restarts: int, reason: str | None) -> None:
         if reason:
             self.rejections.reject('joint_states', reason)
             return
@@ -87,16 +168,49 @@ class DynamicsNode(Node):
             self.get_logger().warn('joint_states: no valid state for '
                                    f'{self.state.restart_after_s:g} s, then an older stamp: '
                                    'taking the stream as restarted')  # fmt: skip
+        self._check_input_rate()
         if self.by_state and self.schedule.due(self.state.stamp):
-            self._evaluate()
+            self._evaluate(start)
 
-    def _evaluate(self) -> None:
+    def _check_input_rate(self) -> None:
+        """Say once if states come more slowly than rate_hz asks (e.g. an arm decimating
+        by more than the configuration rate needs): the terms are then as fresh as the
+        states, not as rate_hz says."""
+        t, last = self.state.stamp, self._last_stamp
+        self._last_stamp = t
+        if last is None or self._slow_warned:
+            return
+        self._slow_run = self._slow_run + 1 if t - last > 1.5 * self.period else 0
+        if self._slow_run >= 10:
+            self._slow_warned = True
+            self.get_logger().warn(f'joint states arrive every {1e3 * (t - last):.1f} ms, '
+                                   f'more slowly than rate_hz ({1e3 * self.period:.1f} ms): '
+                                   "the terms follow the states' rate (arm_sim decimation?)")
+
+    def _on_timer(self) -> None:
+        self._evaluate(time.perf_counter())
+
+    def _evaluate(self, start: float) -> None:
         if not self.state.valid:
             return
-        q = self.state.q
+        q, stamp = self.state.q, self.state.stamp
         A, B, C, g = self.model.terms(q)
-        self.pub.publish(pack_terms(A, B, C, g, q, self.state.stamp))
+        if self._listener is not None:
+            self._listener(DynamicsTerms(stamp, q, A, B, C, g))
+            if self.pub.get_subscription_count():  # observers only
+                self.pub.publish(pack_terms(A, B, C, g, q, stamp))
+        else:
+            self.pub.publish(pack_terms(A, B, C, g, q, stamp))
         self.published += 1
+        self.loop.tick(start, time.perf_counter())
+
+    def _publish_diagnostics(self) -> None:
+        msg = DiagnosticArray()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        values = {'rejected_states': self.state.rejected, 'published': self.published}
+        msg.status = [loop_status(f'{self.get_name()}: loop', self.loop.summary(
+            time.perf_counter()), 1.0 / self.period, values)]  # fmt: skip
+        self.diag_pub.publish(msg)
 
 
 def main(args=None) -> int:

@@ -27,7 +27,6 @@ import time
 
 import numpy as np
 import rclpy
-from builtin_interfaces.msg import Duration
 from rcl_interfaces.msg import Log
 from rclpy.context import Context
 from rclpy.experimental import EventsExecutor
@@ -35,31 +34,15 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Empty
-from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+from trajectory_msgs.msg import JointTrajectory
 
-from .arm_sim import INPUT_QOS, JOINT_NAMES, ArmSim
+from .arm_sim import ArmSim
+from .contract import GOAL_QOS, JOINT_TRAJECTORY, stream_qos, trajectory_msg
 from .dynamics_node import DynamicsNode
 from .servo_node import ServoNode
 
 __all__ = ['LockstepLoop', 'trajectory_msg', 'STANDARD_TARGET_DEG', 'run_standard_motion',
            'tracking_stats']
-
-
-def trajectory_msg(points, times, names=JOINT_NAMES, degrees: bool = False,
-                   velocities=None) -> JointTrajectory:  # fmt: skip
-    """A JointTrajectory through ``points`` (K, 6) reached at ``times`` (K,) [s]."""
-    msg = JointTrajectory()
-    msg.joint_names = list(names)
-    for k, (pos, t) in enumerate(zip(points, times, strict=True)):
-        pos = np.deg2rad(pos) if degrees else np.asarray(pos, dtype=float)
-        pt = JointTrajectoryPoint()
-        pt.positions = [float(x) for x in pos]
-        if velocities is not None:
-            pt.velocities = [float(x) for x in velocities[k]]
-        sec = int(np.floor(t))
-        pt.time_from_start = Duration(sec=sec, nanosec=int(round((t - sec) * 1e9)))
-        msg.points.append(pt)
-    return msg
 
 
 # The standard motion (control issue): from the zero pose to this configuration in 2 s, hold,
@@ -83,11 +66,13 @@ class LockstepLoop:
         self.context = Context()
         rclpy.init(context=self.context)
         try:
-            arm_p = {'clock_mode': 'lockstep', 'lockstep_timeout_s': 1.0, **(arm or {})}
+            arm_p = {'clock_mode': 'lockstep', 'lockstep_timeout_s': 1.0,
+                     'command_qos': 'reliable', 'diagnostics_period_s': 0.0, **(arm or {})}
             # In lockstep a wall-time gap between states is the machine being slow, not a
             # lost sensor: the servo's state timeout is as long as the arm's.
             self.servo_params = {'trigger': 'joint_state', 'log_period_s': 0.0,
-                                 'state_timeout_s': 1.0,
+                                 'state_timeout_s': 1.0, 'state_qos': 'reliable',
+                                 'diagnostics_period_s': 0.0,
                                  **(servo if isinstance(servo, dict) else {})}  # fmt: skip
             self.logs: list[tuple[str, int, str]] = []  # (node, level, text) from /rosout
             self.servo_records: list[list] = []  # records of servos stopped by stop_servo
@@ -96,7 +81,8 @@ class LockstepLoop:
             self.client = Node('goal_sender', context=self.context)
             rosout_qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
             self.client.create_subscription(Log, '/rosout', self._on_log, rosout_qos)
-            self.goal_pub = self.client.create_publisher(JointTrajectory, 'joint_trajectory', 10)
+            self.goal_pub = self.client.create_publisher(JointTrajectory, JOINT_TRAJECTORY,
+                                                         GOAL_QOS)  # fmt: skip
             self._drained = 0
             self._drain_pub = self.client.create_publisher(Empty, '~/drain', 10)
             self.client.create_subscription(Empty, '~/drain', self._on_drain, 10)
@@ -127,8 +113,9 @@ class LockstepLoop:
     def _start(self, wall_timeout: float = 10.0) -> None:
         """Wait until the nodes are matched, then have the arm (re-)send its first state."""
         def matched():
-            ok = self.arm.state_pub.get_subscription_count() >= (
-                (self.servo is not None) + (self.dynamics is not None))
+            ok = self.arm.state_pub.get_subscription_count() >= (self.servo is not None)
+            if self.dynamics is not None:
+                ok = ok and self.arm.decimated_pub.get_subscription_count() >= 1
             if self.servo is not None:
                 ok = ok and self.servo.cmd_pub.get_subscription_count() >= 1
                 if self.dynamics is not None:
@@ -136,7 +123,7 @@ class LockstepLoop:
             return ok
 
         self.spin_until(matched, wall_timeout)
-        if self.arm.steps == 0 and (self.servo is None or self.servo.stats['periods'] == 0):
+        if self.arm.steps == 0 and (self.servo is None or self.servo.core.stats['periods'] == 0):
             self.arm.publish_state()
 
     def _take_off(self, node: Node) -> None:
@@ -148,7 +135,8 @@ class LockstepLoop:
         self.spin_until(lambda: self._drained > n, 10.0)
 
     def add_dynamics(self, params: dict | None = None) -> DynamicsNode:
-        p = {'trigger': 'joint_state', **(params or {})}
+        p = {'trigger': 'joint_state', 'state_qos': 'reliable', 'diagnostics_period_s': 0.0,
+             **(params or {})}
         self.dynamics = DynamicsNode(context=self.context, parameter_overrides=_overrides(p))
         self.executor.add_node(self.dynamics)
         return self.dynamics
@@ -168,7 +156,7 @@ class LockstepLoop:
         self.servo_params.update(params or {})
         self.servo = ServoNode(context=self.context,
                                parameter_overrides=_overrides(self.servo_params))  # fmt: skip
-        self.servo.record = []
+        self.servo.core.record = []
         self.executor.add_node(self.servo)
         if wait:
             self.spin_until(lambda: self.servo.cmd_pub.get_subscription_count() >= 1, 10.0)
@@ -178,7 +166,7 @@ class LockstepLoop:
         """Destroy the servo (as if its process died); its record goes to servo_records."""
         if self.servo is not None:
             self._take_off(self.servo)
-            self.servo_records.append(self.servo.record)
+            self.servo_records.append(self.servo.core.record)
             self.servo.destroy_node()
             self.servo = None
 
@@ -201,7 +189,7 @@ class LockstepLoop:
         key = (topic, type(msg))
         pub = self._publishers.get(key)
         if pub is None:
-            pub = self.client.create_publisher(type(msg), topic, INPUT_QOS)
+            pub = self.client.create_publisher(type(msg), topic, stream_qos('reliable'))
             self._publishers[key] = pub
             self.spin_until(lambda: pub.get_subscription_count() > 0, wall_timeout)
         pub.publish(msg)
@@ -240,7 +228,7 @@ class LockstepLoop:
 
     def send(self, msg: JointTrajectory) -> str:
         """Publish a goal and spin until the servo decided: 'accepted' or 'rejected'."""
-        stats = self.servo.stats
+        stats = self.servo.core.stats
         before = (stats['goals'], stats['rejected_goals'])
         self.spin_until(lambda: self.goal_pub.get_subscription_count() > 0, 10.0)
         self.goal_pub.publish(msg)
@@ -254,7 +242,7 @@ class LockstepLoop:
         """Per servo period: t (N,), q, qd, q_ref, qd_ref, qdd_ref, command (N, 6); of the
         running servo, or of ``rows`` (e.g. one of ``servo_records``)."""
         if rows is None:
-            rows = self.servo.record if self.servo is not None else []
+            rows = self.servo.core.record if self.servo is not None else []
         keys = ('t', 'q', 'qd', 'q_ref', 'qd_ref', 'qdd_ref', 'command')
         if not rows:
             return {k: np.empty((0,) if k == 't' else (0, 6)) for k in keys}

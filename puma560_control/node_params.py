@@ -16,18 +16,28 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ['Param', 'declare_parameters', 'positive', 'non_negative', 'one_of', 'length']
+__all__ = ['Param', 'declare_parameters', 'positive', 'non_negative', 'one_of', 'length',
+           'in_range', 'scheduling_params']
 
 
 @dataclass(frozen=True)
 class Param:
-    """name, default, description; kind: 'float' | 'int' | 'bool' | 'str' | 'floats' | 'strs'."""
+    """name, default, description; kind: 'float' | 'int' | 'bool' | 'str' | 'floats' | 'ints'
+    | 'strs'."""
 
     name: str
     default: object
     description: str
     kind: str = 'float'
     check: Callable[[object], str | None] | None = None  # returns a reason if bad
+
+
+def in_range(low, high) -> Callable[[object], str | None]:
+    def check(x):
+        return None if np.all((np.asarray(x) >= low) & (np.asarray(x) <= high)) else (
+            f'must be in [{low}, {high}]')
+
+    return check
 
 
 def positive(x) -> str | None:
@@ -83,6 +93,13 @@ def _coerce(p: Param, value):
         if arr.ndim != 1 or not np.all(np.isfinite(arr)):
             raise TypeError('expected a list of finite numbers')
         return arr
+    if kind == 'ints':
+        if value is None:  # an empty YAML list arrives as 'not set' through --params-file
+            return []
+        if isinstance(value, str | bytes) or any(isinstance(v, bool) or not isinstance(v, int)
+                                                 for v in value):  # fmt: skip
+            raise TypeError('expected a list of integers')
+        return [int(v) for v in value]
     if kind == 'strs':
         if isinstance(value, str) or not all(isinstance(v, str) for v in value):
             raise TypeError('expected a list of strings')
@@ -111,3 +128,13 @@ def declare_parameters(node, params: list[Param]) -> dict[str, object]:
                 raise ValueError(f'{node.get_name()}.{p.name}: {reason}, got {raw!r}')
         values[p.name] = value
     return values
+
+
+def scheduling_params() -> list[Param]:
+    """The optional real-time scheduling every loop node offers (:mod:`scheduling`)."""
+    return [
+        Param('thread_priority', 0, 'SCHED_FIFO priority of the loop thread, 1..99; 0: normal '
+              'scheduling (optional, never required)', 'int', in_range(0, 99)),
+        Param('cpu_affinity', [], 'CPUs to pin the loop thread to; empty: no pinning', 'ints',
+              non_negative),
+    ]  # fmt: skip

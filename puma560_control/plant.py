@@ -21,7 +21,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from puma560_dynamics import MEASURED, ExplicitModel, Parameters, forward_dynamics, rk4_step
+from puma560_dynamics import MEASURED, ExplicitModel, Parameters, forward_dynamics
+from puma560_dynamics.forward import ExplicitIntegrator
 from puma560_dynamics.friction import (
     BREAKAWAY_TORQUE,
     STICTION_VELOCITY,
@@ -98,6 +99,9 @@ class Plant:
     def __init__(self, config: PlantConfig | None = None, q0=None, qd0=None):
         self.config = config or PlantConfig()
         self.model = ExplicitModel('full', 'measured', params=self.config.params)
+        c = self.config
+        self._integrator = ExplicitIntegrator(self.model, c.coulomb, c.viscous,
+                                              c.stiction_velocity, c.friction)  # fmt: skip
         self.q = _vec6(np.zeros(6) if q0 is None else q0, 'q0', nonneg=False)
         self.qd = _vec6(np.zeros(6) if qd0 is None else qd0, 'qd0', nonneg=False)
         self.applied = np.zeros(6)
@@ -120,15 +124,12 @@ class Plant:
         return forward_dynamics(self.model, q, qd, tau + self.friction_torque(qd))
 
     def step(self, tau_cmd, dt: float) -> None:
-        """Advance by dt [s] with the command held (zero-order hold)."""
+        """Advance by dt [s] with the command held (zero-order hold): ``substeps`` RK4
+        steps of :meth:`accel`, compiled in one call (:class:`ExplicitIntegrator`)."""
         tau = self.saturate(_vec6(tau_cmd, 'tau_cmd', nonneg=False))
         if not np.isfinite(dt) or dt <= 0:
             raise ValueError(f'dt must be > 0, got {dt}')
-        h = dt / self.config.substeps
-        q, qd = self.q, self.qd
-        for _ in range(self.config.substeps):
-            q, qd = rk4_step(lambda a, b: self.accel(a, b, tau), q, qd, h)
-        self.q, self.qd = q, qd
+        self.q, self.qd = self._integrator.step(self.q, self.qd, tau, dt, self.config.substeps)
         self.applied = tau
         self.time += dt
 

@@ -1,23 +1,31 @@
-"""The console-script entry shared by the nodes (ros2/examples' main, once)."""
+"""The console-script entry shared by the nodes and the container (ros2/examples' main)."""
 
 from __future__ import annotations
 
 import signal
 import sys
+from collections.abc import Callable, Sequence
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.signals import SignalHandlerOptions
 
-__all__ = ['run']
+__all__ = ['run', 'run_nodes']
 
 
 def run(node_class, args=None, executor_class=EventsExecutor) -> int:
+    """:func:`run_nodes` for one node class."""
+    return run_nodes([node_class], args, executor_class=executor_class)
+
+
+def run_nodes(factories: Sequence[Callable], args=None, executor_class=EventsExecutor,
+              wire: Callable[[list], None] | None = None) -> int:  # fmt: skip
     """
-    Init rclpy, build the node, spin until SIGINT (Ctrl-C), SIGTERM or an external
-    shutdown, clean up, exit 0. A bad parameter (ValueError from the constructor) is
-    reported by name and exits with status 2.
+    Init rclpy, build the nodes (each factory called with no arguments, in order), hand them
+    to ``wire`` (the container's in-process links), spin them on one executor until SIGINT
+    (Ctrl-C), SIGTERM or an external shutdown, clean up, exit 0. A bad parameter (ValueError
+    from a constructor) is reported by name and exits with status 2.
 
     Signals only set a flag that the spin loop checks between callbacks (every 0.1 s at
     the latest): rclpy's own handler would shut the context down while a callback may still
@@ -26,9 +34,9 @@ def run(node_class, args=None, executor_class=EventsExecutor) -> int:
     started in the background by a shell inherits SIGINT ignored.
 
     The executor (``executor_class``) is rclpy's EventsExecutor, the cheapest here (an idle
-    spin_once costs ~70 us against ~270 us for the SingleThreadedExecutor;
-    bench/bench_servo_loop.py), driven by a spin_once loop because its spin() does not return
-    on shutdown.
+    spin_once costs ~70 us against ~270 us for the SingleThreadedExecutor), driven by a
+    spin_once loop because its spin() busy-loops at 100 % of a core and does not return on
+    shutdown.
     """
     stop = []
 
@@ -38,14 +46,23 @@ def run(node_class, args=None, executor_class=EventsExecutor) -> int:
     signal.signal(signal.SIGINT, request_stop)
     signal.signal(signal.SIGTERM, request_stop)
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    nodes = []
     try:
-        node = node_class()
+        for factory in factories:
+            nodes.append(factory())
+        if wire is not None:
+            wire(nodes)
     except ValueError as exc:
-        print(f'{node_class.__name__}: bad parameter: {exc}', file=sys.stderr)
+        name = getattr(factories[len(nodes)] if len(nodes) < len(factories) else None,
+                       '__name__', 'container')  # fmt: skip
+        print(f'{name}: bad parameter: {exc}', file=sys.stderr)
+        for node in nodes:
+            node.destroy_node()
         rclpy.try_shutdown()
         return 2
     executor = executor_class()
-    executor.add_node(node)
+    for node in nodes:
+        executor.add_node(node)
     try:
         while not stop and rclpy.ok():
             executor.spin_once(timeout_sec=0.1)
@@ -53,6 +70,7 @@ def run(node_class, args=None, executor_class=EventsExecutor) -> int:
         pass
     finally:
         executor.shutdown()
-        node.destroy_node()
+        for node in nodes:
+            node.destroy_node()
         rclpy.try_shutdown()
     return 0

@@ -8,12 +8,14 @@ and optionally wait until the arm has settled.
     send_goal --rad 0.1 0 0 0 0 0 --time 1 --wait --tolerance-deg 0.2
 
 Each ``--deg``/``--rad`` adds a point (six joint values) and each ``--time`` gives the
-time_from_start [s] of the point before it. With ``--wait`` it follows ``joint_states`` and
-``servo_node/error`` until the goal's last time has passed and every joint is within
-``--tolerance-deg`` of the reference and slower than ``--settle-speed-deg`` per second, then
-prints the final error per joint; it exits 1 if that does not happen within ``--timeout``
-seconds. Before publishing it waits until the servo subscribes and runs its loop (its
-``~/error`` flows), so a goal is neither lost nor rejected for want of a joint state.
+time_from_start [s] of the point before it. With ``--wait`` it follows the arm's
+``joint_states/decimated`` (250 Hz; ``--state-topic joint_states`` for an arm without it)
+until the goal's last time has passed and every joint is within ``--tolerance-deg`` of the
+goal's last point and slower than ``--settle-speed-deg`` per second, then prints the final
+error against that point per joint; it exits 1 if that does not happen within ``--timeout``
+seconds. Before publishing it waits until the servo subscribes and runs its loop (its first
+``~/error`` message), so a goal is neither lost nor rejected for want of a joint state.
+It imports only the shared contract (no node, no model): a CLI that starts quickly.
 """
 
 from __future__ import annotations
@@ -28,8 +30,14 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
-from .arm_sim import JOINT_NAMES, STATE_QOS
-from .harness import trajectory_msg
+from .contract import (
+    GOAL_QOS,
+    JOINT_NAMES,
+    JOINT_STATES_DECIMATED,
+    JOINT_TRAJECTORY,
+    stream_qos,
+    trajectory_msg,
+)
 from .state_input import JointStateInput
 
 __all__ = ['main', 'parse_args']
@@ -57,6 +65,8 @@ def parse_args(argv):
     ap.add_argument('--settle-speed-deg', type=float, default=1.0)
     ap.add_argument('--timeout', type=float, default=60.0, help='[s] of wall time')
     ap.add_argument('--servo', default='servo_node', help='name of the servo node')
+    ap.add_argument('--state-topic', default=JOINT_STATES_DECIMATED,
+                    help='joint states to follow with --wait')
     ap.set_defaults(points=[])
     args, ros_args = ap.parse_known_args(argv)
     if not args.points:
@@ -72,35 +82,40 @@ def main(argv=None) -> int:
     node = Node('send_goal')
     log = node.get_logger()
     try:
-        pub = node.create_publisher(JointTrajectory, 'joint_trajectory', 10)
+        pub = node.create_publisher(JointTrajectory, JOINT_TRAJECTORY, GOAL_QOS)
         state = JointStateInput(JOINT_NAMES)
-        error = JointStateInput(JOINT_NAMES)
-        node.create_subscription(JointState, 'joint_states', state.accept, STATE_QOS)
-        node.create_subscription(JointState, f'/{args.servo}/error', error.accept, STATE_QOS)
+        running = []
+        qos = stream_qos('best_effort')
+        error_sub = node.create_subscription(JointState, f'/{args.servo}/error',
+                                             running.append, qos)  # fmt: skip
         deadline = time.monotonic() + args.timeout
         # The servo rejects a goal before it has a joint state: wait until it subscribes
         # and runs its loop (it publishes ~/error only then).
-        while pub.get_subscription_count() == 0 or not error.valid:
+        while pub.get_subscription_count() == 0 or not running:
             if time.monotonic() > deadline:
                 log.error(f'timed out waiting for {args.servo} to subscribe and run its '
                           'loop (are arm_sim and servo_node running?)')
                 return 1
             rclpy.spin_once(node, timeout_sec=0.05)
+        node.destroy_subscription(error_sub)
         pub.publish(trajectory_msg(args.points, args.times))
         log.info(f'sent a goal of {len(args.points)} point(s) over {args.times[-1]:g} s')
         if not args.wait:
             time.sleep(0.2)  # let the reliable writer deliver before the process ends
             return 0
+        node.create_subscription(JointState, args.state_topic, state.accept, qos)
         t_sent = time.monotonic()
+        goal = np.asarray(args.points[-1], dtype=float)
         tol = np.deg2rad(args.tolerance_deg)
         speed = np.deg2rad(args.settle_speed_deg)
         while time.monotonic() < deadline:
             rclpy.spin_once(node, timeout_sec=0.05)
-            if time.monotonic() - t_sent < args.times[-1] or not (state.valid and error.valid):
+            if time.monotonic() - t_sent < args.times[-1] or not state.valid:
                 continue
-            if np.all(np.abs(error.q) < tol) and np.all(np.abs(state.qd) < speed):
-                err = ' '.join(f'{x:+.4f}' for x in np.rad2deg(error.q))
-                print(f'settled: error [deg] {err}; position [deg] '
+            err = goal - state.q
+            if np.all(np.abs(err) < tol) and np.all(np.abs(state.qd) < speed):
+                print('settled: error to the goal [deg] '
+                      + ' '.join(f'{x:+.4f}' for x in np.rad2deg(err)) + '; position [deg] '
                       + ' '.join(f'{x:.3f}' for x in np.rad2deg(state.q)))  # fmt: skip
                 return 0
         log.error('the arm did not settle within the timeout')

@@ -78,6 +78,7 @@ class JointStateInput:
         self.q: np.ndarray | None = None
         self.qd: np.ndarray | None = None
         self.stamp: float | None = None
+        self.stamp_ns: int | None = None
         self.received = 0
         self.rejected = 0
         self.restarts = 0
@@ -95,6 +96,16 @@ class JointStateInput:
         except ValueError as exc:
             self.rejected += 1
             return str(exc)
+        return self._take(q, qd, ns)
+
+    def accept_values(self, q: np.ndarray, qd: np.ndarray, stamp_ns: int) -> str | None:
+        """Take a state already mapped to the expected order and checked finite (the fast
+        CDR reader, or an arm in the same process): only the stamp order is checked here.
+        q (n,) [rad], qd (n,) [rad/s] are kept as given (not copied)."""
+        self.received += 1
+        return self._take(q, qd, int(stamp_ns))
+
+    def _take(self, q, qd, ns: int) -> str | None:
         now = self._clock()
         try:
             self._stamps.accept(ns)
@@ -106,6 +117,7 @@ class JointStateInput:
             self._stamps.reset()
             self._stamps.accept(ns)
         self.q, self.qd, self.stamp = q, qd, ns * 1e-9
+        self.stamp_ns = ns
         self.accepted_at = now
         return None
 

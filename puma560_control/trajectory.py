@@ -76,6 +76,7 @@ __all__ = [
     'Goal',
     'validate_goal',
     'Trajectory',
+    'reference_from_state',
 ]
 
 # control_msgs/action/FollowJointTrajectory result codes, so a node can report the reason.
@@ -313,6 +314,7 @@ class Trajectory:
         self.waypoint_times = np.array([s.t0 + s.duration for s in segments])
         self.stretched: list[tuple[int, float, float]] = []
         self.start_clamped = False
+        self.beyond_limits = False  # a stop (reference_from_state) that leaves the limits
 
     @classmethod
     def hold(cls, q, t: float = 0.0) -> Trajectory:
@@ -475,3 +477,40 @@ def _check_extrema(profile: ruckig.Trajectory, q_start: np.ndarray, limits: Join
                 f'{limits.position_max[j]:.6g}] (the velocity or acceleration given at a '
                 'waypoint carries it past)'
             )
+
+
+def reference_from_state(q, qd, t: float, limits: JointLimits) -> Trajectory:
+    """
+    The reference a servo starts (or resumes) with at the measured state: q (n,) [rad],
+    qd (n,) [rad/s] at time t [s].
+
+    At rest (qd all zero): a hold at q. Moving: a jerk-limited stop from (q, qd, qdd = 0)
+    within the limits (qd clipped to the velocity limit), each joint braking time-optimally
+    to the point it reaches (v T / 2 with T = |v|/a + a/j, or 2 sqrt(|v|/j) if |v| < a^2/j),
+    then a hold there. The sample at t is always (q, clipped qd, 0): no jump. If that stop
+    leaves the position limits the arm cannot stop sooner within the acceleration and jerk
+    limits, so the same stop is planned past them and ``beyond_limits`` is set (the servo
+    says so); a hold at q instead would be a step of the velocity reference, a torque
+    spike, and an overshoot past q all the same.
+    """
+    q = real_vector(q, 'q', limits.n)
+    qd = real_vector(qd, 'qd', limits.n)
+    if not np.any(qd):
+        return Trajectory.hold(q, t)
+    v = np.clip(qd, -limits.velocity, limits.velocity)
+    a, j = limits.acceleration, limits.jerk
+    speed = np.abs(v)
+    duration = np.where(speed >= a * a / j, speed / a + a / j, 2.0 * np.sqrt(speed / j))
+    stop = q + v * duration / 2.0
+    goal = Goal(stop[np.newaxis], None, None, np.array([1e-3]))
+    start = (q, v, np.zeros_like(q))
+    try:
+        return Trajectory.from_goal(goal, t, start, limits)
+    except GoalRejected:
+        margin = 1.0  # [rad] beyond both the stop and the start: no extremum can reach it
+        wide = JointLimits(np.minimum(limits.position_min, np.minimum(q, stop)) - margin,
+                           np.maximum(limits.position_max, np.maximum(q, stop)) + margin,
+                           limits.velocity, limits.acceleration, limits.jerk)  # fmt: skip
+        traj = Trajectory.from_goal(goal, t, start, wide)
+        traj.beyond_limits = True
+        return traj

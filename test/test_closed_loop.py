@@ -112,13 +112,13 @@ def test_rejected_goals_change_nothing(runs):
         loop.run_until(0.1)
         assert loop.send_goal([STANDARD_TARGET_DEG], [2.0], degrees=True) == 'accepted'
         loop.run_until(0.5)
-        active = loop.servo.traj
+        active = loop.servo.core.traj
         for reason, msg in bad.items():
             assert loop.send(msg) == 'rejected', reason
-            assert loop.servo.traj is active, reason
+            assert loop.servo.core.traj is active, reason
         loop.run_until(2.9)
         rec = loop.record()
-    assert loop.servo.stats['rejected_goals'] == len(bad)
+    assert loop.servo.core.stats['rejected_goals'] == len(bad)
     ref = runs['computed_torque']
     n = len(rec['t'])
     np.testing.assert_allclose(rec['q_ref'], ref['q_ref'][:n], rtol=0, atol=1e-12)

@@ -110,7 +110,7 @@ def test_terms_message_rejects_bad_layout():
 def test_dynamics_node_publishes_the_model_at_the_measured_state():
     with LockstepLoop() as loop:
         loop.run_until(0.05)
-        t = loop.servo.terms
+        t = loop.servo.core.terms
         assert t is not None
         assert t.stamp <= loop.time
         A, B, C, g = ExplicitModel('full', 'table_a3').terms(t.q)

@@ -31,9 +31,9 @@ from puma560_control.harness import (
     LockstepLoop,
     trajectory_msg,
 )
-from puma560_control.servo_node import reference_from_state
 from puma560_control.state_input import JointStateInput
 from puma560_control.terms_msg import BLOCKS, pack_terms, unpack_terms
+from puma560_control.trajectory import reference_from_state
 from puma560_control.validation import RejectionLog, check_effort_command
 from puma560_dynamics import ExplicitModel
 
@@ -224,44 +224,45 @@ def test_bad_input_is_rejected_and_changes_nothing(undisturbed):
         servo, dyn = loop.servo, loop.dynamics
         start_motion(loop)
         loop.run_until(0.3)
-        states = bad_joint_states(servo.state.q, servo.state.qd, servo.state.stamp)
+        states = bad_joint_states(servo.core.state.q, servo.core.state.qd, servo.core.state.stamp)
         given = []  # (node, what, the full reason it gave)
         t_first = time.monotonic()  # the first 'position contains NaN' line is logged now
         for case, msg, reason in states:
-            n_servo, n_dyn = servo.stats['rejected_states'], dyn.state.rejected
-            loop.publish('joint_states', msg)
-            loop.spin_until(lambda n=n_servo, m=n_dyn: servo.stats['rejected_states'] > n
+            n_servo, n_dyn = servo.core.stats['rejected_states'], dyn.state.rejected
+            loop.publish('joint_states', msg)  # the servo's input
+            loop.publish('joint_states/decimated', msg)  # the dynamics node's
+            loop.spin_until(lambda n=n_servo, m=n_dyn: servo.core.stats['rejected_states'] > n
                             and dyn.state.rejected > m, 10.0)  # fmt: skip
-            assert servo.stats['rejected_states'] == n_servo + 1, case
-            assert reason in servo.rejections.last_reason['joint_states'], case
+            assert servo.core.stats['rejected_states'] == n_servo + 1, case
+            assert reason in servo.core.rejections.last_reason['joint_states'], case
             assert reason in dyn.rejections.last_reason['joint_states'], case
-            for node in (servo, dyn):
+            for node, log in ((servo, servo.core.rejections), (dyn, dyn.rejections)):
                 given.append((node.get_name(), 'joint_states',
-                              node.rejections.last_reason['joint_states']))
+                              log.last_reason['joint_states']))
         # a flood of one bad message: every one counted, the log throttled to one line
         flood = states[0][1]
-        n0 = servo.stats['rejected_states']
+        n0 = servo.core.stats['rejected_states']
         for k in range(50):
             loop.publish('joint_states', flood)
-            loop.spin_until(lambda k=k: servo.stats['rejected_states'] > n0 + k, 10.0)
+            loop.spin_until(lambda k=k: servo.core.stats['rejected_states'] > n0 + k, 10.0)
         within_throttle = time.monotonic() - t_first < 0.95  # the period is 1 s, steady
         loop.run_until(0.6)
-        terms = bad_terms(servo.state.q, servo.state.stamp)
+        terms = bad_terms(servo.core.state.q, servo.core.state.stamp)
         for case, msg, reason in terms:
-            n = servo.stats['rejected_terms']
+            n = servo.core.stats['rejected_terms']
             loop.publish('dynamics_terms', msg)
-            loop.spin_until(lambda n=n: servo.stats['rejected_terms'] > n, 10.0)
-            assert reason in servo.rejections.last_reason['dynamics_terms'], case
+            loop.spin_until(lambda n=n: servo.core.stats['rejected_terms'] > n, 10.0)
+            assert reason in servo.core.rejections.last_reason['dynamics_terms'], case
             given.append(('servo_node', 'dynamics_terms',
-                          servo.rejections.last_reason['dynamics_terms']))
+                          servo.core.rejections.last_reason['dynamics_terms']))
         loop.run_until(0.9)
-        active = servo.traj
+        active = servo.core.traj
         goals = bad_goals()
         for case, msg, reason in goals:
             assert loop.send(msg) == 'rejected', case
-            assert reason in servo.rejections.last_reason['goal'], case
-            assert servo.traj is active, case
-            given.append(('servo_node', 'goal', servo.rejections.last_reason['goal']))
+            assert reason in servo.core.rejections.last_reason['goal'], case
+            assert servo.core.traj is active, case
+            given.append(('servo_node', 'goal', servo.core.rejections.last_reason['goal']))
         loop.run_until(T_END)
         rec = loop.record()
         key = RejectionLog.reason_key
@@ -278,7 +279,7 @@ def test_bad_input_is_rejected_and_changes_nothing(undisturbed):
             pytest.fail(f'not logged: {[e for e in given if not logged(*e)]}')
         lines = {n: len(loop.log_lines(n, 'rejected: ')) for n in ('servo_node', 'dynamics_node')}
         flood_lines = loop.log_lines('servo_node', 'joint_states rejected: position contains')
-        stats, timeouts = dict(servo.stats), loop.arm.timeouts
+        stats, timeouts = dict(servo.core.stats), loop.arm.timeouts
 
     assert stats['rejected_states'] == len(states) + 50
     assert stats['rejected_terms'] == len(terms)
@@ -306,7 +307,9 @@ def test_permuted_joint_states_are_mapped_and_absurd_values_never_reach_the_dac(
     with LockstepLoop(servo={'state_timeout_s': 10.0}) as loop:
         servo, dyn = loop.servo, loop.dynamics
         loop.pause_arm()
-        loop.spin_until(lambda: servo.state.stamp == loop.time == dyn.state.stamp, 10.0)
+        # the servo has the arm's last state, the dynamics node its last decimated one (0 s)
+        loop.spin_until(lambda: servo.core.state.stamp == loop.time
+                        and dyn.state.stamp == 0.0, 10.0)  # fmt: skip
         rng = np.random.default_rng(5)
         orders = ([3, 0, 5, 1, 4, 2], [5, 4, 3, 2, 1, 0], [1, 3, 5, 0, 2, 4])
         # dynamics_node evaluates every 4 ms: at 4 and 8 ms both nodes act on the state, at
@@ -314,48 +317,49 @@ def test_permuted_joint_states_are_mapped_and_absurd_values_never_reach_the_dac(
         for k, (order, t) in enumerate(zip(orders, (0.004, 0.008, 0.009), strict=True)):
             q = rng.uniform(-0.5, 0.5, 6)
             qd = rng.uniform(-0.5, 0.5, 6)
-            n = servo.stats['periods']
-            loop.publish('joint_states', joint_state([NAMES[i] for i in order], q[order],
-                                                     qd[order], t))  # fmt: skip
-            loop.spin_until(lambda n=n: servo.stats['periods'] > n, 10.0)
-            row = servo.record[-1]
+            n = servo.core.stats['periods']
+            msg = joint_state([NAMES[i] for i in order], q[order], qd[order], t)
+            loop.publish('joint_states', msg)
+            loop.publish('joint_states/decimated', msg)
+            loop.spin_until(lambda n=n: servo.core.stats['periods'] > n, 10.0)
+            row = servo.core.record[-1]
             np.testing.assert_array_equal(row[1], q)
             np.testing.assert_array_equal(row[2], qd)
             loop.spin_until(lambda q=q: np.array_equal(dyn.state.q, q), 10.0)
             if k < 2:
-                loop.spin_until(lambda q=q: servo.terms is not None
-                                and np.array_equal(servo.terms.q, q), 10.0)  # fmt: skip
-        assert servo.stats['rejected_states'] == 0, servo.rejections.last_reason
+                loop.spin_until(lambda q=q: servo.core.terms is not None
+                                and np.array_equal(servo.core.terms.q, q), 10.0)  # fmt: skip
+        assert servo.core.stats['rejected_states'] == 0, servo.core.rejections.last_reason
         assert dyn.state.rejected == 0
-        assert servo.terms.stamp == pytest.approx(0.008)
+        assert servo.core.terms.stamp == pytest.approx(0.008)
 
         # the command for the last state, recomputed from the mapped values
         t, q, qd, ref = row[0], row[1], row[2], (row[3], row[4], row[5])
-        tr = servo.terms
-        tau = servo.law.torque((tr.A, tr.B, tr.C, tr.g), q, qd, ref)
-        tau = tau + friction_feedforward(ref[1], *servo.friction)
-        np.testing.assert_array_equal(row[6], servo.dac.quantize(tau).command)
+        tr = servo.core.terms
+        tau = servo.core.law.torque((tr.A, tr.B, tr.C, tr.g), q, qd, ref)
+        tau = tau + friction_feedforward(ref[1], *servo.core.friction)
+        np.testing.assert_array_equal(row[6], servo.core.dac.quantize(tau).command)
 
         # finite, symmetric, positive definite, absurd: A = 1e308 I overflows the torque
         loop.publish('dynamics_terms', pack_terms(1e308 * np.eye(6), *MODEL.terms(q)[1:], q,
                                                   0.010))  # fmt: skip
-        loop.spin_until(lambda: servo.terms.stamp == 0.010, 10.0)
+        loop.spin_until(lambda: servo.core.terms.stamp == 0.010, 10.0)
         q2 = q + 0.01  # off the reference: e != 0
-        n = servo.stats['periods']
+        n = servo.core.stats['periods']
         loop.publish('joint_states', joint_state(NAMES, q2, qd, 0.010))
-        loop.spin_until(lambda: servo.stats['periods'] > n, 10.0)
-        assert servo.stats['nonfinite_torques'] == 1
-        row = servo.record[-1]
+        loop.spin_until(lambda: servo.core.stats['periods'] > n, 10.0)
+        assert servo.core.stats['nonfinite_torques'] == 1
+        row = servo.core.record[-1]
         ref = (row[3], row[4], row[5])
-        local = servo.law.torque(MODEL.terms(q2), q2, qd, ref)
-        local = local + friction_feedforward(ref[1], *servo.friction)
-        np.testing.assert_array_equal(row[6], servo.dac.quantize(local).command)
+        local = servo.core.law.torque(MODEL.terms(q2), q2, qd, ref)
+        local = local + friction_feedforward(ref[1], *servo.core.friction)
+        np.testing.assert_array_equal(row[6], servo.core.dac.quantize(local).command)
         # an absurd velocity overflows even the local model: the gravity torque at q
         loop.publish('joint_states', joint_state(NAMES, q2, np.full(6, 1e200), 0.011))
-        loop.spin_until(lambda: servo.stats['periods'] > n + 1, 10.0)
-        assert servo.stats['nonfinite_torques'] == 2
-        np.testing.assert_array_equal(servo.record[-1][6],
-                                      servo.dac.quantize(MODEL.g(q2)).command)  # fmt: skip
+        loop.spin_until(lambda: servo.core.stats['periods'] > n + 1, 10.0)
+        assert servo.core.stats['nonfinite_torques'] == 2
+        np.testing.assert_array_equal(servo.core.record[-1][6],
+                                      servo.core.dac.quantize(MODEL.g(q2)).command)  # fmt: skip
         loop.spin_until(lambda: loop.log_lines('servo_node', 'non-finite torque'), 10.0)
 
 
@@ -367,22 +371,22 @@ def test_rogue_future_stamp_does_not_lock_the_stream_out():
     with LockstepLoop(servo={'state_timeout_s': 0.5, 'hold_gravity_s': 5.0}) as loop:
         servo = loop.servo
         loop.pause_arm()
-        loop.spin_until(lambda: servo.state.stamp == loop.time, 10.0)
+        loop.spin_until(lambda: servo.core.state.stamp == loop.time, 10.0)
         q = np.full(6, 0.01)
         loop.publish('joint_states', joint_state(NAMES, q, np.zeros(6), 1e6))  # rogue
-        loop.spin_until(lambda: servo.state.stamp == pytest.approx(1e6), 10.0)
-        t_rogue = servo.state.accepted_at
+        loop.spin_until(lambda: servo.core.state.stamp == pytest.approx(1e6), 10.0)
+        t_rogue = servo.core.state.accepted_at
         loop.publish('joint_states', joint_state(NAMES, q, np.zeros(6), 0.002))
-        loop.spin_until(lambda: servo.stats['rejected_states'] == 1, 10.0)
-        assert 'older than' in servo.rejections.last_reason['joint_states']
-        loop.spin_until(lambda: servo.stats['state_lost_events'] == 1, 10.0)
-        n = servo.stats['periods']
+        loop.spin_until(lambda: servo.core.stats['rejected_states'] == 1, 10.0)
+        assert 'older than' in servo.core.rejections.last_reason['joint_states']
+        loop.spin_until(lambda: servo.core.stats['state_lost_events'] == 1, 10.0)
+        n = servo.core.stats['periods']
         loop.publish('joint_states', joint_state(NAMES, q, np.zeros(6), 0.003))
-        loop.spin_until(lambda: servo.stats['periods'] > n, 10.0)
-        assert servo.state.accepted_at - t_rogue > 0.5
-        assert servo.state.restarts == 1 and servo.state.stamp == pytest.approx(0.003)
-        assert servo.lost_since is None
-        np.testing.assert_array_equal(servo.record[-1][3], q)  # holds the measured q
+        loop.spin_until(lambda: servo.core.stats['periods'] > n, 10.0)
+        assert servo.core.state.accepted_at - t_rogue > 0.5
+        assert servo.core.state.restarts == 1 and servo.core.state.stamp == pytest.approx(0.003)
+        assert servo.core.lost_since is None
+        np.testing.assert_array_equal(servo.core.record[-1][3], q)  # holds the measured q
         loop.spin_until(lambda: loop.log_lines('servo_node', 'joint_states restarted'), 10.0)
 
 
@@ -396,12 +400,12 @@ def test_goal_faster_than_the_limits_is_stretched():
         loop.run_until(GOAL_AT)
         msg = trajectory_msg([target[order]], [0.2], names=[NAMES[i] for i in order])
         assert loop.send(msg) == 'accepted'
-        traj, limits = loop.servo.traj, loop.servo.limits
+        traj, limits = loop.servo.core.traj, loop.servo.core.limits
         end = traj.end_time
         loop.run_until(end + 0.3)
         rec = loop.record()
         lines = loop.log_lines('servo_node', 'goal timing stretched')
-        assert loop.servo.stats['stretched_goals'] == 1
+        assert loop.servo.core.stats['stretched_goals'] == 1
     assert len(lines) == 1 and 'segment 0: 0.200 s ->' in lines[0]
     (k, gap, actual), = traj.stretched
     assert k == 0 and gap == pytest.approx(0.2)
@@ -493,13 +497,13 @@ def test_dynamics_node_dies_and_returns(undisturbed):
         servo = loop.servo
         start_motion(loop)
         loop.run_until(0.6)
-        before = dict(servo.stats)
+        before = dict(servo.core.stats)
         loop.remove_dynamics()
         loop.run_until(1.2)
-        during = dict(servo.stats)
+        during = dict(servo.core.stats)
         loop.add_dynamics()
         loop.run_until(T_END)
-        after = dict(servo.stats)
+        after = dict(servo.core.stats)
         rec = loop.record()
         stale = loop.log_lines('servo_node', 'dynamics_terms stale')
         fresh = loop.log_lines('servo_node', 'fresh dynamics_terms again')
@@ -530,19 +534,20 @@ def test_joint_states_stop_hold_gravity_then_zero_then_resume(undisturbed):
         start_motion(loop)
         loop.run_until(1.0)
         loop.pause_arm()
-        loop.spin_until(lambda: servo.stats['state_lost_events'] == 1, 10.0)
-        lost_at, last_state_at, q_last = servo.lost_since, servo.state.accepted_at, servo.state.q
+        loop.spin_until(lambda: servo.core.stats['state_lost_events'] == 1, 10.0)
+        core = servo.core
+        lost_at, last_state_at, q_last = core.lost_since, core.state.accepted_at, core.state.q
         assert loop.send_goal([np.zeros(6)], [1.0]) == 'rejected'
-        assert 'joint_states lost' in servo.rejections.last_reason['goal']
-        loop.spin_until(lambda: servo.released, 10.0)
+        assert 'joint_states lost' in servo.core.rejections.last_reason['goal']
+        loop.spin_until(lambda: servo.core.released, 10.0)
         loop.spin_for(0.2)  # silence after the zero
         quiet_until = time.monotonic()
-        n_before = len(servo.record)
+        n_before = len(servo.core.record)
         loop.resume_arm()
         t_resume = loop.time
         loop.run_until(t_resume + 1.0)
         rec = loop.record()
-        stats = dict(servo.stats)
+        stats = dict(servo.core.stats)
         lost_lines = loop.log_lines('servo_node', 'no valid joint_states')
         zero_lines = loop.log_lines('servo_node', 'zero torque commanded')
         back_lines = loop.log_lines('servo_node', 'joint_states back')
@@ -550,7 +555,7 @@ def test_joint_states_stop_hold_gravity_then_zero_then_resume(undisturbed):
     assert stats['state_lost_events'] == 1 and len(lost_lines) == 1 and len(zero_lines) == 1
     assert stats['aborted_goals'] == 1 and 'the active goal is dropped' in back_lines[0]
     after_loss = [(w, np.array(m.data)) for w, m in commands if lost_at <= w <= quiet_until]
-    g_hold = servo.dac.quantize(MODEL.g(q_last)).command
+    g_hold = servo.core.dac.quantize(MODEL.g(q_last)).command
     *holding, (t_zero, zero) = after_loss
     assert len(holding) >= 5
     for _, c in holding:
@@ -568,7 +573,7 @@ def test_joint_states_stop_hold_gravity_then_zero_then_resume(undisturbed):
     assert speed > 0.3  # it was moving when it froze [rad/s]
     resumed = {k: v[n_before:] for k, v in rec.items()}
     assert np.abs(resumed['qd'][-1]).max() < 1e-3  # stopped [rad/s]
-    stop = reference_from_state(first['q'], first['qd'], first['t'], servo.limits)
+    stop = reference_from_state(first['q'], first['qd'], first['t'], servo.core.limits)
     np.testing.assert_allclose(resumed['q'][-1], stop.final_position, rtol=0,
                                atol=np.deg2rad(0.1))  # fmt: skip
     worst = max_error(resumed)
@@ -592,7 +597,7 @@ def test_servo_restarted_mid_motion_takes_over_without_a_jump(undisturbed):
         t_restart = loop.time
         loop.run_until(t_restart + 1.0)
         old, new = loop.record(loop.servo_records[0]), loop.record()
-        limits, kv = loop.servo.limits, loop.servo.law.kv
+        limits, kv = loop.servo.core.limits, loop.servo.core.law.kv
     first = {k: v[0] for k, v in new.items()}
     assert first['t'] >= t_restart and first['t'] - old['t'][-1] <= 0.003
     np.testing.assert_array_equal(first['q_ref'], first['q'])
@@ -637,10 +642,15 @@ def test_reference_from_state():
     np.testing.assert_allclose(QD[-1], 0.0, atol=1e-12)
     # joint 3 from 1.9 rad/s: 1.9 / 5 + 5 / 30 s at 1.9 / 2 rad/s on average
     assert traj.final_position[2] - q[2] == pytest.approx(1.9 / 2 * (1.9 / 5 + 5 / 30))
-    # a stop beyond a position limit: hold at q instead (the feedback brakes the arm)
+    # a stop that leaves a position limit: the same time-optimal stop, planned past it and
+    # flagged (the arm cannot stop sooner), still starting exactly at the measured state
     near = q.copy()
     near[2] = 2.95
-    assert reference_from_state(near, qd, 1.0, limits).end_time == 1.0
+    beyond = reference_from_state(near, qd, 1.0, limits)
+    assert beyond.beyond_limits and not traj.beyond_limits
+    np.testing.assert_array_equal(beyond.sample(1.0)[1], qd)
+    assert beyond.final_position[2] - near[2] == pytest.approx(1.9 / 2 * (1.9 / 5 + 5 / 30))
+    assert beyond.final_position[2] > limits.position_max[2]
 
 
 # -- 3. property: random messages at the nodes' checks ---------------------------------------

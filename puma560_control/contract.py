@@ -1,0 +1,252 @@
+"""
+The contract the nodes share: joint and node names, topics, QoS profiles, message layouts
+and the builders and fast readers of the two stream messages. Every node, ``send_goal``,
+the harness, the container, the demo and the benchmarks import this module; no node module
+imports another node module.
+
+Topics (relative names are resolved in the node's namespace; remap as usual with
+``--ros-args -r``):
+
+==========================  =========================================  ===================
+topic                       type                                       publisher
+==========================  =========================================  ===================
+``joint_states``            sensor_msgs/JointState (names, q, qd,      arm_sim, every
+                            effort = torque applied)                   period
+``joint_states/decimated``  the same messages, every ``decimation``-th  arm_sim
+``effort_commands``         std_msgs/Float64MultiArray, 6 values [N m] servo_node
+``dynamics_terms``          std_msgs/Float64MultiArray (:mod:`terms_msg`) dynamics_node
+``joint_trajectory``        trajectory_msgs/JointTrajectory            send_goal, clients
+``~/reference``, ``~/error`` sensor_msgs/JointState (servo_node's)     servo_node
+``/diagnostics``            diagnostic_msgs/DiagnosticArray, 1 Hz      every loop
+``/clock``                  rosgraph_msgs/Clock (lockstep only)        arm_sim
+==========================  =========================================  ===================
+
+QoS: every stream is *published* reliable, depth 1, which both reliable and best-effort
+subscribers match. Subscribers choose (:func:`stream_qos`): ``best_effort`` (depth 1, the
+newest sample; the sensor-data choice of robot_state_publisher and RViz for joint_states)
+in real time, ``reliable`` (depth 10: every sample in order) in lockstep simulation, where
+a lost sample would cost a timeout and a burst of bad messages must not push a valid one
+out of the queue before it was checked. Goals are reliable, depth 10, so none is dropped.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import numpy as np
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import serialize_message
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from .terms_msg import BLOCKS, DynamicsTerms, check_terms, pack_terms, unpack_terms
+
+__all__ = [
+    'JOINT_NAMES', 'ARM_SIM', 'DYNAMICS_NODE', 'SERVO_NODE',
+    'JOINT_STATES', 'JOINT_STATES_DECIMATED', 'EFFORT_COMMANDS', 'DYNAMICS_TERMS',
+    'JOINT_TRAJECTORY', 'SERVO_REFERENCE', 'SERVO_ERROR', 'DIAGNOSTICS', 'CLOCK',
+    'ROBOT_DESCRIPTION',
+    'STREAM_PUB_QOS', 'GOAL_QOS', 'LATCHED_QOS', 'DIAGNOSTICS_QOS', 'STREAM_QOS_CHOICES',
+    'stream_qos', 'trajectory_msg', 'ns_to_time', 'time_to_ns', 'JointStateWire',
+    'Float64ArrayWire', 'loop_status',
+    'Controller', 'StateListener', 'TermsListener',
+    'BLOCKS', 'DynamicsTerms', 'check_terms', 'pack_terms', 'unpack_terms',
+]  # fmt: skip
+
+JOINT_NAMES = tuple(f'joint_{i}' for i in range(1, 7))
+ARM_SIM, DYNAMICS_NODE, SERVO_NODE = 'arm_sim', 'dynamics_node', 'servo_node'
+
+JOINT_STATES = 'joint_states'
+JOINT_STATES_DECIMATED = 'joint_states/decimated'
+EFFORT_COMMANDS = 'effort_commands'
+DYNAMICS_TERMS = 'dynamics_terms'
+JOINT_TRAJECTORY = 'joint_trajectory'
+SERVO_REFERENCE = '~/reference'
+SERVO_ERROR = '~/error'
+DIAGNOSTICS = '/diagnostics'
+CLOCK = '/clock'
+ROBOT_DESCRIPTION = 'robot_description'
+
+STREAM_PUB_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+GOAL_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)  # fmt: skip
+DIAGNOSTICS_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+STREAM_QOS_CHOICES = ('best_effort', 'reliable')
+
+
+def stream_qos(choice: str) -> QoSProfile:
+    """A stream subscription's QoS (module docstring): 'best_effort' (depth 1) or
+    'reliable' (depth 10)."""
+    if choice == 'best_effort':
+        return QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+    if choice == 'reliable':
+        return QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+    raise ValueError(f'unknown stream QoS {choice!r}: expected one of {STREAM_QOS_CHOICES}')
+
+
+def trajectory_msg(points, times, names=JOINT_NAMES, degrees: bool = False,
+                   velocities=None):  # fmt: skip
+    """A trajectory_msgs/JointTrajectory through ``points`` (K, 6) [rad, or deg with
+    ``degrees``] reached at ``times`` (K,) [s] from its start; optional ``velocities``
+    (K, 6) [rad/s]."""
+    from builtin_interfaces.msg import Duration
+    from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+    msg = JointTrajectory()
+    msg.joint_names = list(names)
+    for k, (pos, t) in enumerate(zip(points, times, strict=True)):
+        pos = np.deg2rad(pos) if degrees else np.asarray(pos, dtype=float)
+        pt = JointTrajectoryPoint()
+        pt.positions = [float(x) for x in pos]
+        if velocities is not None:
+            pt.velocities = [float(x) for x in velocities[k]]
+        sec = int(np.floor(t))
+        pt.time_from_start = Duration(sec=sec, nanosec=int(round((t - sec) * 1e9)))
+        msg.points.append(pt)
+    return msg
+
+
+def ns_to_time(ns: int):
+    """Integer nanoseconds -> builtin_interfaces/Time."""
+    from builtin_interfaces.msg import Time
+
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def time_to_ns(stamp) -> int:
+    """builtin_interfaces/Time -> integer nanoseconds."""
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def _cdr_layout_joint_state(raw: bytes) -> tuple[int, int, tuple[int, int, int]]:
+    """(start, end) of the name sequence and the offsets of the position, velocity and
+    effort doubles in a serialized JointState (little-endian CDR, 6 values each)."""
+    def align(pos, n):
+        r = (pos - 4) % n
+        return pos if r == 0 else pos + n - r
+
+    def u32(pos):
+        return int.from_bytes(raw[pos:pos + 4], 'little')
+
+    pos = 12
+    pos += 4 + u32(pos)  # frame_id
+    names_start = pos = align(pos, 4)
+    count = u32(pos)
+    pos += 4
+    for _ in range(count):
+        pos = align(pos, 4)
+        pos += 4 + u32(pos)
+    names_end = pos
+    offsets = []
+    for _ in range(3):
+        pos = align(pos, 4)
+        if u32(pos) != 6:
+            raise ValueError('template must hold 6 values per array')
+        pos = align(pos + 4, 8)
+        offsets.append(pos)
+        pos += 48
+    return names_start, names_end, tuple(offsets)
+
+
+class JointStateWire:
+    """
+    sensor_msgs/JointState for fixed joint names, without building a message each period.
+
+    ``encode(stamp_ns, q, qd, effort)`` fills a template serialized once (little-endian
+    CDR, as rmw_fastrtps writes it) and returns the bytes to publish (rclpy publishes
+    serialized messages as they are). ``names_blob`` is the serialized name sequence, what
+    :func:`kernels.read_joint_state` compares an incoming message with on its fast path.
+    """
+
+    def __init__(self, names=JOINT_NAMES):
+        self.names = list(names)
+        n = len(self.names)
+        msg = JointState(name=self.names, position=[0.0] * n, velocity=[0.0] * n,
+                         effort=[0.0] * n)  # fmt: skip
+        raw = serialize_message(msg)
+        if raw[:2] != b'\x00\x01':
+            raise ValueError('the middleware does not serialize little-endian CDR')
+        start, end, offsets = _cdr_layout_joint_state(raw)
+        self.names_blob = np.frombuffer(raw[start:end], dtype=np.uint8).copy()
+        self._buf = bytearray(raw)
+        self._stamp = np.ndarray((2,), dtype='<u4', buffer=self._buf, offset=4)
+        self._arrays = [np.ndarray((n,), dtype='<f8', buffer=self._buf, offset=o)
+                        for o in offsets]  # fmt: skip
+
+    def encode(self, stamp_ns: int, q, qd, effort) -> bytes:
+        """Serialized JointState stamped stamp_ns [ns] with q [rad], qd [rad/s], effort."""
+        sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
+        self._stamp[0] = sec & 0xFFFFFFFF  # int32 two's complement
+        self._stamp[1] = nsec
+        self._arrays[0][:] = q
+        self._arrays[1][:] = qd
+        self._arrays[2][:] = effort
+        return bytes(self._buf)
+
+
+class Float64ArrayWire:
+    """std_msgs/Float64MultiArray with an empty layout and n values (the
+    forward_command_controller convention), serialized into a template: ``encode(data)``."""
+
+    def __init__(self, n: int = 6):
+        raw = serialize_message(Float64MultiArray(data=[0.0] * n))
+        self._buf = bytearray(raw)
+        self._data = np.ndarray((n,), dtype='<f8', buffer=self._buf, offset=len(raw) - 8 * n)
+
+    def encode(self, data) -> bytes:
+        self._data[:] = data
+        return bytes(self._buf)
+
+
+# -- in-process links (container): what a node offers the others in one process -------------
+class Controller(Protocol):
+    """What arm_sim calls each period when a controller shares its process (ros2_control's
+    read -> update -> write): the measured state in, the command (6,) [N m] or None out."""
+
+    def update_in_process(self, q: np.ndarray, qd: np.ndarray, stamp_ns: int
+                          ) -> np.ndarray | None: ...  # fmt: skip
+
+
+class StateListener(Protocol):
+    """What arm_sim calls with each decimated state when the configuration node shares its
+    process (the in-process ``joint_states/decimated``)."""
+
+    def on_state_in_process(self, q: np.ndarray, qd: np.ndarray, stamp_ns: int) -> None: ...
+
+
+class TermsListener(Protocol):
+    """What the configuration node calls with each new set of terms when the servo shares
+    its process (the in-process ``dynamics_terms``)."""
+
+    def take_terms(self, terms: DynamicsTerms) -> None: ...
+
+
+# -- /diagnostics ----------------------------------------------------------------------------
+def loop_status(name: str, summary: dict, nominal_hz: float, values: dict | None = None,
+                hardware_id: str = 'puma560'):  # fmt: skip
+    """
+    A diagnostic_msgs/DiagnosticStatus for one loop from :meth:`LoopStats.summary`: level
+    OK, or WARN when more than 1 % of the periods were missed (longer than 1.5 x nominal) or
+    the rate fell below 99 % of nominal; the key values in µs (``*_us``) and Hz, plus
+    ``values`` (name -> number or text) as given.
+    """
+    from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+
+    periods, missed, rate = summary['periods'], summary['missed'], summary['rate_hz']
+    idle = periods == 0
+    late = not idle and (missed > 0.01 * periods or not rate >= 0.99 * nominal_hz)
+    status = DiagnosticStatus(name=name, hardware_id=hardware_id)
+    status.level = DiagnosticStatus.WARN if late else DiagnosticStatus.OK
+    status.message = ('idle (no periods)' if idle else
+                      f'{rate:.1f} Hz of {nominal_hz:g}, {missed} missed')  # fmt: skip
+    kv = [('nominal_hz', nominal_hz), ('rate_hz', rate), ('periods', periods),
+          ('missed', missed), ('missed_total', summary['missed_total']),
+          ('window_s', summary['window_s'])]  # fmt: skip
+    for key, v in summary.items():
+        if key.endswith('_s') and key != 'window_s':
+            kv.append((key[:-2] + '_us', v * 1e6))
+    kv.extend((values or {}).items())
+    status.values = [KeyValue(key=k, value=(f'{v:.6g}' if isinstance(v, float) else str(v)))
+                     for k, v in kv]  # fmt: skip
+    return status

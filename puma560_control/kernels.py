@@ -1,0 +1,175 @@
+"""
+The servo's hot path, compiled: one call per period for the control law, the friction
+feedforward, saturation and the D/A; and the fast readers of the two stream messages.
+
+Every kernel does what the plain-numpy reference does (:mod:`control_law`, :mod:`dac`,
+:func:`puma560_dynamics.friction.friction_torque`), in the same order of operations, with
+the matrix products done by the same BLAS (numba's ``A @ x`` calls it, as numpy's does), so
+the commands are the reference's to the bit wherever ``tanh`` agrees (numba's libm and
+numpy's vectorised tanh differ in the last bit for about a third of the arguments: 1e-16
+relative on the friction feedforward, far below one D/A step). ``test/test_kernels.py``
+holds them to that.
+
+All kernels live in this one file: numba's cache checks the timestamp of the file that
+defines an entry point, not of the kernels it inlines, so a kernel here may inline only
+code of this file and of :mod:`puma560_dynamics` (whose cache directory is keyed on a hash of
+its sources, :mod:`puma560_dynamics._jit`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+import puma560_dynamics._jit  # noqa: F401  (sets the numba cache directory first)
+
+__all__ = ['MODE_CODES', 'servo_command', 'dac_command', 'read_joint_state',
+           'read_float64_array']  # fmt: skip
+
+MODE_CODES = {'computed_torque': 0, 'pd_gravity': 1, 'pd': 2}
+
+# [qd qd] of eq. 1: (qd1 qd2, qd1 qd3, ..., qd5 qd6), the order of puma560_dynamics.rne.PAIRS
+_PJ = np.array([0, 0, 0, 0, 0, 1, 1, 1, 1, 2, 2, 2, 3, 3, 4])
+_PK = np.array([1, 2, 3, 4, 5, 2, 3, 4, 5, 3, 4, 5, 4, 5, 5])
+
+
+@njit(cache=True)
+def dac_command(tau, max_torque, lsb, code_min, code_max, enabled, command):
+    """:meth:`dac.DAC.quantize` of a finite tau (6,) into ``command``; returns whether any
+    joint saturated (the request beyond +-max or its code clipped)."""
+    saturated = False
+    for i in range(tau.shape[0]):
+        m = max_torque[i]
+        x = tau[i]
+        over = abs(x) > m
+        c = min(max(x, -m), m)
+        raw = np.rint(c / lsb[i])
+        counts = min(max(raw, code_min), code_max)
+        saturated = saturated or over or raw != counts
+        command[i] = counts * lsb[i] if enabled else c
+    return saturated
+
+
+@njit(cache=True)
+def servo_command(mode, A, B, C, g, q, qd, q_ref, qd_ref, qdd_ref, kp, kv, kp_joint, kv_joint,
+                  friction, coulomb, viscous, v_s, max_torque, lsb, code_min, code_max,
+                  dac_enabled, tau, command):  # fmt: skip
+    """
+    One period: the torque of the control law (``mode`` in :data:`MODE_CODES`, the formulas
+    of :mod:`control_law`) plus the friction feedforward on qd_ref (if ``friction``) into
+    ``tau`` (6,) [N m], then saturation and the D/A into ``command`` (6,) [N m].
+
+    Returns 0 (command written, not saturated), 1 (written, some joint saturated) or -1:
+    the torque is not finite (absurd but finite inputs overflowing), ``command`` untouched.
+    A, B, C, g are not read in mode 'pd' (any arrays of the right shapes will do).
+    """
+    if mode == 0:
+        x = qdd_ref + kv * (qd_ref - qd) + kp * (q_ref - q)
+        vp = qd[_PJ] * qd[_PK]
+        t = A @ x + B @ vp + C @ (qd * qd) + g
+    else:
+        t = kp_joint * (q_ref - q) + kv_joint * (qd_ref - qd)
+        if mode == 1:
+            t = t + g
+    if friction:
+        t = t + (coulomb * np.tanh(qd_ref / v_s) + viscous * qd_ref)
+    for i in range(6):
+        tau[i] = t[i]
+        if not np.isfinite(t[i]):
+            return -1
+    return 1 if dac_command(tau, max_torque, lsb, code_min, code_max, dac_enabled, command) else 0
+
+
+# -- CDR readers (XCDR1 little endian, what rmw_fastrtps writes) -------------------------------
+# Alignment is relative to the payload, which starts after the 4-byte encapsulation header.
+
+
+@njit(cache=True)
+def _u32(buf, pos):
+    return (np.uint32(buf[pos]) | (np.uint32(buf[pos + 1]) << 8) | (np.uint32(buf[pos + 2]) << 16)
+            | (np.uint32(buf[pos + 3]) << 24))  # fmt: skip
+
+
+@njit(cache=True)
+def _align(pos, n):
+    r = (pos - 4) % n
+    return pos if r == 0 else pos + n - r
+
+
+@njit(cache=True)
+def _doubles(buf, pos, count, out):
+    """count little-endian float64 at pos into out; False if they leave the buffer."""
+    if pos + 8 * count > buf.shape[0]:
+        return False
+    out[:count] = buf[pos:pos + 8 * count].copy().view(np.float64)  # copy: 8-byte aligned
+    return True
+
+
+@njit(cache=True)
+def read_joint_state(buf, names_blob, q, qd):
+    """
+    Fast path for a sensor_msgs/JointState in the canonical form: little-endian CDR, the
+    name sequence byte for byte ``names_blob`` (the expected names in the expected order,
+    as :class:`contract.JointStateWire` serialises them), 6 positions and 6 velocities, all
+    finite, any number of efforts. Writes q, qd (6,) and returns the stamp [ns], or -1 when
+    the message is not in that form (the caller then takes the complete, slower path, which
+    gives the reason if it is bad).
+    """
+    n = buf.shape[0]
+    if n < 16 or buf[0] != 0 or buf[1] != 1:
+        return -1
+    sec = np.int64(np.int32(_u32(buf, 4)))
+    nsec = np.int64(_u32(buf, 8))
+    pos = 12
+    flen = np.int64(_u32(buf, pos))  # frame_id, any
+    pos += 4 + flen
+    if pos > n:
+        return -1
+    pos = _align(pos, 4)
+    m = names_blob.shape[0]
+    if pos + m > n:
+        return -1
+    for i in range(m):
+        if buf[pos + i] != names_blob[i]:
+            return -1
+    pos += m
+    pos = _align(pos, 4)
+    if pos + 4 > n or _u32(buf, pos) != 6:
+        return -1
+    pos = _align(pos + 4, 8)
+    if not _doubles(buf, pos, 6, q):
+        return -1
+    pos += 48
+    pos = _align(pos, 4)
+    if pos + 4 > n or _u32(buf, pos) != 6:
+        return -1
+    pos = _align(pos + 4, 8)
+    if not _doubles(buf, pos, 6, qd):
+        return -1
+    for i in range(6):
+        if not (np.isfinite(q[i]) and np.isfinite(qd[i])):
+            return -1
+    if nsec >= 1_000_000_000:
+        return -1
+    return sec * 1_000_000_000 + nsec
+
+
+@njit(cache=True)
+def read_float64_array(buf, out):
+    """
+    Fast path for a std_msgs/Float64MultiArray with an empty layout (no dims, data_offset
+    0) and 6 finite values: writes them to out (6,) and returns True; False otherwise (the
+    caller takes the complete path).
+    """
+    n = buf.shape[0]
+    if n < 20 or buf[0] != 0 or buf[1] != 1:
+        return False
+    if _u32(buf, 4) != 0 or _u32(buf, 8) != 0 or _u32(buf, 12) != 6:
+        return False
+    pos = _align(16, 8)
+    if not _doubles(buf, pos, 6, out):
+        return False
+    for i in range(6):
+        if not np.isfinite(out[i]):
+            return False
+    return True
