@@ -1,37 +1,30 @@
 """
 The real-time loop measurement shared by bench_servo_loop (part 2, loopback) and
-bench_distributed (part 4, two network namespaces): start the three nodes as processes,
-monitor them from a fourth, move the arm, and reduce what the monitor saw to the table's
+bench_distributed (part 4, two network namespaces): start a layout of the nodes as
+processes, monitor them from another, move the arm, and reduce what was seen to the table's
 numbers.
 
-The monitor (``python bench/loopmon.py monitor --out FILE.npz``) is its own process so that
-it can run inside a network namespace next to the servo. It subscribes to
+What is measured comes from the loops themselves and from the kernel, not from extra
+subscribers on the 1 kHz streams (which would add their own cost to the loop):
 
-- ``joint_states`` and ``/servo_node/error`` (raw, never deserialized: the stamp is read from
-  the CDR bytes) and
-- ``dynamics_terms`` (its first value is the stamp of the joint state it was computed from),
+- every loop publishes its statistics on ``/diagnostics`` once a second
+  (:func:`puma560_control.contract.loop_status`): rate, period and execution time (mean,
+  p50, p99, max), missed periods (> 1.5 x nominal); the servo also its tracking RMS and the
+  age of the terms it used, arm_sim the effort commands it received per second and the
+  latency from publishing a state to receiving the command computed from it (the loop's
+  stamp -> command time, as the hardware sees it);
+- CPU per process: utime + stime of all its threads from /proc/<pid>/stat over the window,
+  in % of one core.
 
-all reliable with a deep reader history (1000), polled every 5 ms without an executor
-(cheap: the timestamps below are taken by the middleware, not by the monitor), and keeps
-for every message the header stamp,
-the middleware's ``source_timestamp`` (the publisher's write time), ``received_timestamp``
-(the time the monitor's DDS reader received it) and the ``publication_sequence_number``
-(gaps = messages the *monitor* lost; periods are measured across consecutive sequence
-numbers only). It prints ``READY`` once the loop runs (error and terms messages arriving),
-and writes the arrays on SIGINT.
+The monitor (``python bench/loopmon.py monitor --out FILE.json``) is its own process (it
+can run in a network namespace next to the servo): it subscribes ``/diagnostics`` only,
+prints ``READY`` once every expected loop reports periods, publishes the motion (one
+JointTrajectory: the standard target and back, twice, 10 s) when it receives SIGUSR1, and
+writes what it received on SIGINT.
 
-What is measured from those (``analyse``), over the window [t0, t1] of wall time:
-
-- servo period: differences of consecutive ``/servo_node/error`` source timestamps (the error
-  message is published right after the command, once per servo period);
-- latency: receipt of the error message minus its stamp (= the stamp of the joint state it
-  was computed from, which arm_sim takes from the clock just before publishing it). With
-  ``trigger: timer`` (the shipped configuration) this includes the wait from the joint
-  state's arrival to the servo's next tick (0..1 period), as well as the computation and two
-  DDS hops (arm -> servo, servo -> monitor); ``servo pub`` is the part up to the servo's write;
-- dynamics: rate of ``dynamics_terms`` publications, and the age of the terms at receipt
-  (receipt minus stamp);
-- CPU per process: utime + stime from /proc/<pid>/stat over the window, in % of one core.
+Floors, for the same machine in the same run (:func:`floor`): an empty 1 kHz timer alone
+in a process; two processes exchanging a JointState and a 6-value command each period, and
+the same two nodes in one process; a plain Python loop sleeping to 1 ms deadlines.
 
 Run without arguments (as ``make bench`` does with every ``bench/*.py``) it prints this
 summary's first line and exits 0.
@@ -39,11 +32,13 @@ summary's first line and exits 0.
 
 from __future__ import annotations
 
+import json
 import os
 import select
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -52,98 +47,116 @@ import numpy as np
 
 HERE = Path(__file__).resolve()
 CLK_TCK = os.sysconf('SC_CLK_TCK')
-NODES = ('arm_sim', 'dynamics_node', 'servo_node')
 
 # The motion during the measurement: the standard target and back, twice (time_from_start [s]).
 TARGET_DEG = (45.0, -30.0, 60.0, 30.0, 45.0, 60.0)
 ZERO_DEG = (0.0,) * 6
 MOTION = ((TARGET_DEG, 2.5), (ZERO_DEG, 5.0), (TARGET_DEG, 7.5), (ZERO_DEG, 10.0))
+MOTION_S = 10.0
+
+# What runs where: per layout, the processes and the nodes in each (the console scripts of
+# the venv; 'container' is puma560_control.container).
+LAYOUTS = {
+    'three processes': [('arm_sim', ['arm_sim']), ('dynamics_node', ['dynamics_node']),
+                        ('servo_node', ['servo_node'])],
+    'container (arm_sim + servo_node), dynamics_node separate':
+        [('container', ['arm_sim', 'servo_node']), ('dynamics_node', ['dynamics_node'])],
+    'container, topics inside (no direct links), dynamics_node separate':
+        [('container', ['arm_sim', 'servo_node', '--topics']),
+         ('dynamics_node', ['dynamics_node'])],
+    'one container (all three)': [('container', ['arm_sim', 'servo_node', 'dynamics_node'])],
+}  # fmt: skip
+SHORT = {'three processes': 'three processes',
+         'container (arm_sim + servo_node), dynamics_node separate': 'container + dynamics',
+         'container, topics inside (no direct links), dynamics_node separate':
+             'container (topics) + dynamics',
+         'one container (all three)': 'one container'}  # fmt: skip
 
 
 # -- the monitor process --------------------------------------------------------------------
 def monitor_main(argv: list[str]) -> int:
     import argparse
-    import struct
 
     ap = argparse.ArgumentParser(prog='loopmon.py monitor')
     ap.add_argument('--out', required=True)
-    ap.add_argument('--servo', default='servo_node')
-    ap.add_argument('--ready-errors', type=int, default=200)
-    ap.add_argument('--poll-s', type=float, default=0.005, help='polling period [s]')
+    ap.add_argument('--expect', nargs='+', default=['arm_sim', 'servo_node', 'dynamics_node'],
+                    help='loops (node names) that must report before READY')
     args = ap.parse_args(argv)
 
-    stop = []
+    stop, go = [], []
     signal.signal(signal.SIGINT, lambda *a: stop.append(1))
     signal.signal(signal.SIGTERM, lambda *a: stop.append(1))
+    signal.signal(signal.SIGUSR1, lambda *a: go.append(1))
 
     import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.experimental import EventsExecutor
     from rclpy.node import Node
-    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
     from rclpy.signals import SignalHandlerOptions
-    from sensor_msgs.msg import JointState
-    from std_msgs.msg import Float64MultiArray
+    from trajectory_msgs.msg import JointTrajectory
+
+    from puma560_control.contract import (
+        DIAGNOSTICS,
+        DIAGNOSTICS_QOS,
+        GOAL_QOS,
+        JOINT_TRAJECTORY,
+        trajectory_msg,
+    )
 
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = Node('loop_monitor')
-    qos = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST,
-                     reliability=ReliabilityPolicy.RELIABLE)  # fmt: skip
-    subs = {
-        'js': node.create_subscription(JointState, 'joint_states', _never, qos, raw=True),
-        'err': node.create_subscription(JointState, f'/{args.servo}/error', _never, qos,
-                                        raw=True),
-        'terms': node.create_subscription(Float64MultiArray, 'dynamics_terms', _never, qos),
-    }  # fmt: skip
-    streams = {k: [] for k in subs}
-    header = struct.Struct('<iI')  # after the 4-byte CDR encapsulation: stamp sec, nanosec
+    rows = []
+
+    def on_diag(msg) -> None:
+        now = time.time()
+        for s in msg.status:
+            rows.append({'recv': now, 'name': s.name, 'level': int.from_bytes(s.level, 'little')
+                         if isinstance(s.level, bytes) else int(s.level),
+                         'values': {kv.key: kv.value for kv in s.values}})  # fmt: skip
+
+    node.create_subscription(DiagnosticArray, DIAGNOSTICS, on_diag, DIAGNOSTICS_QOS)
+    goal_pub = node.create_publisher(JointTrajectory, JOINT_TRAJECTORY, GOAL_QOS)
+    ex = EventsExecutor()
+    ex.add_node(node)
     ready = False
+    sent = None
     try:
-        # No executor: the DDS reader stamps each sample on reception and keeps up to 1000 in
-        # its history, so polling every few ms loses nothing and costs ~5 us per message.
         while not stop and rclpy.ok():
-            time.sleep(args.poll_s)
-            for key, sub in subs.items():
-                rows = streams[key]
-                while (got := sub.handle.take_message(sub.msg_type, sub.raw)) is not None:
-                    msg, info = got
-                    if key == 'terms':
-                        stamp = round(msg.data[0] * 1e9)
-                    else:
-                        sec, nsec = header.unpack_from(msg, 4)
-                        stamp = sec * 1_000_000_000 + nsec
-                    rows.append((stamp, info['source_timestamp'], info['received_timestamp'],
-                                 info['publication_sequence_number'] or 0))  # fmt: skip
-            if not ready and len(streams['err']) >= args.ready_errors and streams['terms']:
-                ready = True
-                print('READY', flush=True)
+            ex.spin_once(timeout_sec=0.05)
+            if not ready:
+                seen = {r['name'].split(':')[0] for r in rows
+                        if float(r['values'].get('periods', 0)) > 0}  # fmt: skip
+                if set(args.expect) <= seen and goal_pub.get_subscription_count() > 0:
+                    ready = True
+                    print('READY', flush=True)
+            if go and sent is None:
+                goal_pub.publish(trajectory_msg([q for q, _ in MOTION], [t for _, t in MOTION],
+                                                degrees=True))  # fmt: skip
+                sent = time.time()
+                print('SENT', flush=True)
     finally:
-        arrays = {k: np.array(v, dtype=np.int64).reshape(-1, 4) for k, v in streams.items()}
-        np.savez(args.out, **arrays)
+        Path(args.out).write_text(json.dumps({'goal_sent': sent, 'rows': rows}))
+        ex.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
     return 0
 
 
-def _never(msg) -> None:  # the monitor takes its messages itself (no executor)
-    raise AssertionError('not spun')
-
-
-# -- the timer floor -----------------------------------------------------------------------
+# -- floors -------------------------------------------------------------------------------
 def floor_main(argv: list[str]) -> int:
-    """The period jitter this machine allows at all, before any of the project's code runs:
-    an empty rclpy timer at --rate alone in a process (``single`` / ``events`` executor; no
-    DDS traffic), or ``sleep``: a plain Python loop sleeping to absolute 1/rate deadlines
-    (no ROS). Prints one JSON line."""
+    """One floor process (:func:`floor`); prints one JSON line."""
     import argparse
-    import json
 
     ap = argparse.ArgumentParser(prog='loopmon.py floor')
+    ap.add_argument('kind', choices=('sleep', 'timer', 'ping', 'pong', 'pingpong'))
     ap.add_argument('--rate', type=float, default=1000.0)
-    ap.add_argument('--seconds', type=float, default=3.0)
-    ap.add_argument('--executor', choices=('single', 'events', 'sleep'), default='single')
+    ap.add_argument('--seconds', type=float, default=5.0)
+    ap.add_argument('--reliability', choices=('reliable', 'best_effort'), default='reliable')
     args = ap.parse_args(argv)
     T = 1.0 / args.rate
     ticks = []
-    if args.executor == 'sleep':
+    count = [0]
+    if args.kind == 'sleep':
         t0 = time.monotonic_ns()
         for k in range(1, int(args.seconds * args.rate)):
             wait = (t0 + round(k * T * 1e9) - time.monotonic_ns()) * 1e-9
@@ -152,47 +165,106 @@ def floor_main(argv: list[str]) -> int:
             ticks.append(time.monotonic_ns())
     else:
         import rclpy
-        from rclpy.executors import SingleThreadedExecutor
         from rclpy.experimental import EventsExecutor
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from sensor_msgs.msg import JointState
+        from std_msgs.msg import Float64MultiArray
 
+        from puma560_control.contract import Float64ArrayWire, JointStateWire
+
+        rel = (ReliabilityPolicy.RELIABLE if args.reliability == 'reliable'
+               else ReliabilityPolicy.BEST_EFFORT)  # fmt: skip
+        qos = QoSProfile(depth=1, reliability=rel)
         rclpy.init()
-        node = rclpy.create_node('timer_floor')
-        node.create_timer(T, lambda: ticks.append(time.monotonic_ns()))
-        ex = SingleThreadedExecutor() if args.executor == 'single' else EventsExecutor()
-        ex.add_node(node)
+        nodes = []
+        # The messages of the loop, pre-serialized as the nodes send them (contract wires).
+        if args.kind in ('timer', 'ping', 'pingpong'):
+            ping = rclpy.create_node('floor_ping')
+            nodes.append(ping)
+            if args.kind == 'timer':
+                ping.create_timer(T, lambda: ticks.append(time.monotonic_ns()))
+            else:
+                wire = JointStateWire()
+                pub = ping.create_publisher(JointState, 'floor_state', qos)
+                z = np.zeros(6)
+
+                def tick():
+                    ticks.append(time.monotonic_ns())
+                    pub.publish(wire.encode(time.time_ns(), z, z, z))
+
+                ping.create_timer(T, tick)
+                ping.create_subscription(Float64MultiArray, 'floor_command',
+                                         lambda m: count.__setitem__(0, count[0] + 1), qos,
+                                         raw=True)  # fmt: skip
+        if args.kind in ('pong', 'pingpong'):
+            pong = rclpy.create_node('floor_pong')
+            nodes.append(pong)
+            cmd = Float64ArrayWire()
+            cpub = pong.create_publisher(Float64MultiArray, 'floor_command', qos)
+            z = np.zeros(6)
+            pong.create_subscription(JointState, 'floor_state',
+                                     lambda m: cpub.publish(cmd.encode(z)), qos, raw=True)
+        ex = EventsExecutor()
+        for n in nodes:
+            ex.add_node(n)
         end = time.monotonic() + args.seconds
         while time.monotonic() < end:
             ex.spin_once(timeout_sec=0.1)
         ex.shutdown()
-        node.destroy_node()
+        for n in nodes:
+            n.destroy_node()
         rclpy.try_shutdown()
-    per = np.diff(ticks[10:]) * 1e-9
+    per = np.diff(ticks[10:]) * 1e-9 if len(ticks) > 11 else np.empty(0)
     dev = np.abs(per - T)
-    print(json.dumps({'rate_hz': args.rate, 'executor': args.executor, 'periods': len(per),
-                      'dev_p50_pct': 100 * _pct(dev, 50) / T,
+    print(json.dumps({'kind': args.kind, 'rate_hz': args.rate, 'periods': len(per),
+                      'replies': count[0],
                       'dev_p99_pct': 100 * _pct(dev, 99) / T,
-                      'dev_max_pct': 100 * float(dev.max()) / T,
                       'missed': int(np.sum(per > 1.5 * T))}))  # fmt: skip
     return 0
 
 
-def timer_floor(rate: float, executor: str, env: dict, seconds: float = 3.0, prefix=()) -> dict:
-    """Run :func:`floor_main` in a subprocess; its JSON, plus the machine's busy % meanwhile."""
-    import json
-
-    b0 = machine_cpu()
-    r = subprocess.run([*prefix, sys.executable, str(HERE), 'floor', '--rate', str(rate),
-                        '--seconds', str(seconds), '--executor', executor], env=env,
-                       capture_output=True, text=True, timeout=seconds + 60)  # fmt: skip
-    b1 = machine_cpu()
-    out = json.loads(r.stdout.strip().splitlines()[-1])
-    out['machine_busy_pct'] = 100.0 * (b1[0] - b0[0]) / max(1, b1[1] - b0[1])
-    return out
+def floor(kind: str, env: dict, rate: float = 1000.0, seconds: float = 6.0,
+          reliability: str = 'reliable', prefix=()) -> dict:  # fmt: skip
+    """
+    A floor measured in subprocesses, CPU from /proc over the last ``seconds`` - 2 s:
+    'sleep' (a Python loop sleeping to 1/rate deadlines), 'timer' (an empty rclpy timer at
+    ``rate`` on the EventsExecutor's spin_once loop), 'two processes' (one publishing a
+    JointState each period, the other answering each with a 6-value command, as arm_sim and
+    servo_node do) and 'one process' (the same two nodes on one executor).
+    """
+    kinds = {'sleep': ['sleep'], 'timer': ['timer'], 'two processes': ['ping', 'pong'],
+             'one process': ['pingpong']}[kind]  # fmt: skip
+    procs = []
+    logs = Path(tempfile.mkdtemp(prefix='loopmon_floor_'))
+    try:
+        for k in reversed(kinds):  # the answering side first
+            cmd = [sys.executable, str(HERE), 'floor', k, '--rate', str(rate), '--seconds',
+                   str(seconds), '--reliability', reliability]  # fmt: skip
+            procs.append(start(k, cmd, env, logs / f'{k}.log', prefix, stdout_pipe=True))
+        time.sleep(2.0)  # start-up and discovery
+        for p in procs:
+            p.snap()
+        b0 = machine_cpu()
+        time.sleep(max(1.0, seconds - 3.0))
+        b1 = machine_cpu()
+        for p in procs:
+            p.snap()
+        outs = [json.loads(p.popen.communicate(timeout=60)[0].strip().splitlines()[-1])
+                for p in procs]  # fmt: skip
+    finally:
+        stop_all(procs)
+    cpu = {p.name: p.cpu_pct() for p in procs}
+    main = next(o for o in outs if o['kind'] in ('sleep', 'timer', 'ping', 'pingpong'))
+    return {'kind': kind, 'reliability': reliability, 'rate_hz': rate,
+            'cpu_pct': sum(v for v in cpu.values() if v is not None), 'cpu_by_process': cpu,
+            'dev_p99_pct': main['dev_p99_pct'], 'missed': main['missed'],
+            'periods': main['periods'], 'replies': main['replies'],
+            'machine_busy_pct': busy_pct(b0, b1)}  # fmt: skip
 
 
 # -- processes ------------------------------------------------------------------------------
 def cpu_seconds(pid: int) -> float | None:
-    """utime + stime of a process [s], or None if it is gone."""
+    """utime + stime of a process, all its threads [s], or None if it is gone."""
     try:
         fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
     except OSError:
@@ -208,6 +280,11 @@ def machine_cpu() -> tuple[int, int]:
     return total - idle, total
 
 
+def busy_pct(b0, b1) -> float:
+    """How busy the whole machine was between two :func:`machine_cpu` [% of all cores]."""
+    return 100.0 * (b1[0] - b0[0]) / max(1, b1[1] - b0[1])
+
+
 def wait_quiet(max_busy_pct: float = 25.0, max_wait_s: float = 10.0) -> float:
     """Before a measurement: sample the machine's CPU over 1 s windows until it is at most
     ``max_busy_pct`` busy (% of all cores; other users), for at most ``max_wait_s``. Returns
@@ -216,8 +293,7 @@ def wait_quiet(max_busy_pct: float = 25.0, max_wait_s: float = 10.0) -> float:
     while True:
         b0 = machine_cpu()
         time.sleep(1.0)
-        b1 = machine_cpu()
-        busy = 100.0 * (b1[0] - b0[0]) / max(1, b1[1] - b0[1])
+        busy = busy_pct(b0, machine_cpu())
         if busy <= max_busy_pct or time.monotonic() > deadline:
             return busy
 
@@ -236,12 +312,17 @@ class Proc:
     def snap(self) -> None:
         self.cpu.append((time.monotonic(), cpu_seconds(self.pid)))
 
+    def cpu_pct(self) -> float | None:
+        """CPU over the first to the last snapshot [% of one core]."""
+        (w0, c0), (w1, c1) = self.cpu[0], self.cpu[-1]
+        return None if c0 is None or c1 is None or w1 <= w0 else 100 * (c1 - c0) / (w1 - w0)
+
 
 def start(name: str, cmd: list[str], env: dict, log: Path, prefix=(), stdout_pipe=False) -> Proc:
-    """Start ``cmd`` (optionally after ``prefix``, e.g. ``ip netns exec ns``) with its
-    stderr (and stdout unless piped) in ``log``."""
+    """Start ``cmd`` (optionally after ``prefix``, e.g. ``ip netns exec ns``) in its own
+    session, with its stderr (and stdout unless piped) in ``log``."""
     log.parent.mkdir(parents=True, exist_ok=True)
-    fh = open(log, 'w')  # noqa: SIM115 (closed by the child's exit; kept by Popen)
+    fh = open(log, 'w')  # noqa: SIM115 (kept by Popen)
     p = subprocess.Popen([*prefix, *cmd], env=env, stdin=subprocess.DEVNULL,
                          stdout=subprocess.PIPE if stdout_pipe else fh, stderr=fh,
                          text=True, start_new_session=True)  # fmt: skip
@@ -250,8 +331,8 @@ def start(name: str, cmd: list[str], env: dict, log: Path, prefix=(), stdout_pip
 
 
 def stop_all(procs: list[Proc], timeout: float = 15.0) -> dict[str, int | None]:
-    """SIGINT every process that still runs (they exit 0 on it), then wait; SIGKILL after
-    ``timeout``. Only the processes started here, by pid."""
+    """SIGINT every process that still runs (they exit 0 on it), then wait; SIGKILL of the
+    whole session after ``timeout``. Only the processes started here."""
     for p in procs:
         if p.popen.poll() is None:
             try:
@@ -264,7 +345,10 @@ def stop_all(procs: list[Proc], timeout: float = 15.0) -> dict[str, int | None]:
         try:
             p.popen.wait(timeout=max(0.1, deadline - time.monotonic()))
         except subprocess.TimeoutExpired:
-            p.popen.kill()
+            try:
+                os.killpg(p.popen.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
             p.popen.wait()
         rcs[p.name] = p.popen.returncode
     return rcs
@@ -287,118 +371,82 @@ def wait_line(p: Proc, word: str, timeout: float, others=()) -> None:
     raise TimeoutError(f'{p.name}: no {word!r} within {timeout:g} s')
 
 
-def node_cmd(name: str, config: Path, bin_dir: Path, params: dict,
-             executor: str = 'single') -> list[str]:  # fmt: skip
-    """The node's console script (EventsExecutor, as shipped), or with ``executor='single'``
-    the same node spun by a SingleThreadedExecutor (bench/single_runner.py, a what-if)."""
-    if executor == 'single':
-        cmd = [sys.executable, str(HERE.parent / 'single_runner.py'), name]
-    else:
-        cmd = [str(bin_dir / name)]
-    cmd += ['--ros-args', '--params-file', str(config)]
-    for k, v in params.items():
-        cmd += ['-p', f'{k}:={v}']
-    return cmd
+def params_file(config: Path, rate_hz: float, out: Path, decimation: int = 4,
+                extra: dict | None = None) -> Path:  # fmt: skip
+    """The shipped parameters with the servo and arm at ``rate_hz``, the arm decimating by
+    ``decimation`` and the dynamics node at rate / decimation; ``extra`` {node: {name:
+    value}} on top."""
+    import yaml
+
+    cfg = yaml.safe_load(config.read_text())
+    cfg['arm_sim']['ros__parameters'].update(publish_rate_hz=float(rate_hz),
+                                             decimation=int(decimation))  # fmt: skip
+    cfg['servo_node']['ros__parameters']['rate_hz'] = float(rate_hz)
+    cfg['dynamics_node']['ros__parameters']['rate_hz'] = float(rate_hz) / decimation
+    for node, values in (extra or {}).items():
+        cfg[node]['ros__parameters'].update(values)
+    out.write_text(yaml.safe_dump(cfg))
+    return out
 
 
-def goal_cmd(bin_dir: Path) -> list[str]:
-    cmd = [str(bin_dir / 'send_goal')]
-    for q, t in MOTION:
-        cmd += ['--deg', *(f'{x:g}' for x in q), '--time', f'{t:g}']
-    return cmd
-
-
-def run_loop(rate_hz: float, duration_s: float, *, env: dict, config: Path, bin_dir: Path,
-             logs: Path, tag: str, prefix_for=lambda name: (), dyn_divider: int = 4,
-             executor: str = 'single', startup_timeout: float = 90.0,
-             on_window=None) -> dict:  # fmt: skip
+def run_layout(layout: str, rate_hz: float, duration_s: float = MOTION_S, *, env: dict,
+               config: Path, bin_dir: Path, logs: Path, tag: str, prefix_for=lambda name: (),
+               extra_params: dict | None = None, startup_timeout: float = 90.0,
+               on_window=None) -> dict:  # fmt: skip
     """
-    One measurement: the three nodes at ``rate_hz`` (dynamics at rate / ``dyn_divider``), the
-    monitor, a motion from send_goal, a window of ``duration_s``; returns the metrics
-    (:func:`analyse`) plus CPU per process and the nodes' exit codes. ``prefix_for(name)``
-    gives the command prefix of a process ('arm_sim', 'dynamics_node', 'servo_node',
-    'monitor', 'send_goal'), e.g. ``('ip', 'netns', 'exec', 'ns1')``. ``on_window(phase)``,
-    if given, is called at the window's 'start' and 'end'; what it returns is kept in
-    ``m['window_hooks']``.
+    One measurement: the ``layout``'s processes (:data:`LAYOUTS`) at ``rate_hz`` (dynamics
+    at a quarter), the monitor, the motion, a window of ``duration_s`` from the goal; the
+    metrics (:func:`analyse`) plus CPU per process and the exit codes. ``prefix_for(name)``
+    gives a process's command prefix (e.g. ``('ip', 'netns', 'exec', 'ns1')``);
+    ``on_window(phase)`` is called at the window's 'start' and 'end' (its results are kept in
+    ``m['window_hooks']``).
     """
-    params = {
-        'arm_sim': {'publish_rate_hz': float(rate_hz)},
-        'dynamics_node': {'rate_hz': float(rate_hz) / dyn_divider},
-        'servo_node': {'rate_hz': float(rate_hz)},
-    }
-    npz = logs / f'{tag}_monitor.npz'
+    logs.mkdir(parents=True, exist_ok=True)
+    params = params_file(config, rate_hz, logs / f'{tag}_params.yaml', extra=extra_params)
+    out = logs / f'{tag}_monitor.json'
     busy_before = wait_quiet()
     procs: list[Proc] = []
+    mon = None
     hooks = {}
     try:
-        for name in NODES:
-            cmd = node_cmd(name, config, bin_dir, params[name], executor)
-            procs.append(start(name, cmd, env,
-                               logs / f'{tag}_{name}.log', prefix_for(name)))  # fmt: skip
-        mon = start(
-            'monitor',
-            [sys.executable, str(HERE), 'monitor', '--out', str(npz)],
-            env,
-            logs / f'{tag}_monitor.log',
-            prefix_for('monitor'),
-            stdout_pipe=True,
-        )
-        procs.append(mon)
-        wait_line(mon, 'READY', startup_timeout, others=procs[:3])
-        time.sleep(1.0)  # let start-up transients (first terms, discovery) pass
-        goal = subprocess.run([*prefix_for('send_goal'), *goal_cmd(bin_dir)], env=env,
-                              capture_output=True, text=True, timeout=60)  # fmt: skip
-        if goal.returncode != 0:
-            raise RuntimeError(f'send_goal failed: {goal.stdout}{goal.stderr}')
-        busy0 = machine_cpu()
-        for p in procs:
+        for name, args in LAYOUTS[layout]:
+            cmd = [str(bin_dir / name), *args, '--ros-args', '--params-file', str(params)]
+            procs.append(start(name, cmd, env, logs / f'{tag}_{name}.log', prefix_for(name)))
+        mon = start('monitor', [sys.executable, str(HERE), 'monitor', '--out', str(out)], env,
+                    logs / f'{tag}_monitor.log', prefix_for('monitor'), stdout_pipe=True)
+        wait_line(mon, 'READY', startup_timeout, others=procs)
+        time.sleep(1.5)  # let start-up transients (first terms, discovery) pass
+        mon.popen.send_signal(signal.SIGUSR1)
+        wait_line(mon, 'SENT', 10.0, others=procs)
+        time.sleep(0.5)
+        for p in (*procs, mon):
             p.snap()
+        b0 = machine_cpu()
         if on_window is not None:
             hooks['start'] = on_window('start')
-        t0 = time.time_ns()
+        t0 = time.time()
         time.sleep(duration_s)
-        t1 = time.time_ns()
+        t1 = time.time()
         if on_window is not None:
             hooks['end'] = on_window('end')
-        for p in procs:
+        for p in (*procs, mon):
             p.snap()
-        busy1 = machine_cpu()
+        b1 = machine_cpu()
     finally:
-        rcs = stop_all(procs)
-    data = dict(np.load(npz))
-    m = analyse(data, t0, t1, rate_hz, rate_hz / dyn_divider)
-    m['cpu_pct'] = {}
-    for p in procs:
-        (w0, c0), (w1, c1) = p.cpu[0], p.cpu[-1]
-        m['cpu_pct'][p.name] = None if c0 is None or c1 is None else 100 * (c1 - c0) / (w1 - w0)
-    db, dt = busy1[0] - busy0[0], busy1[1] - busy0[1]
-    m['machine_busy_pct'] = 100.0 * db / dt if dt else None  # of all cores
-    # Everything else on the machine (other users, the kernel), in % of one core.
+        rcs = stop_all([*procs, *([mon] if mon is not None else [])])
+    procs.append(mon)
+    data = json.loads(out.read_text())
+    m = analyse(data, t0, t1, rate_hz)
+    m['cpu_pct'] = {p.name: p.cpu_pct() for p in procs}
+    m['cpu_loop_pct'] = sum(v for k, v in m['cpu_pct'].items() if k != 'monitor' and v)
+    m['machine_busy_pct'] = busy_pct(b0, b1)
     ours = sum(v for v in m['cpu_pct'].values() if v is not None)
     m['others_pct'] = m['machine_busy_pct'] * (os.cpu_count() or 1) - ours
     m['window_hooks'] = hooks
-    m['busy_before_pct'] = busy_before  # the machine just before the nodes started
+    m['busy_before_pct'] = busy_before
     m['exit_codes'] = rcs
-    m['servo_log'] = servo_log_summary(logs / f'{tag}_servo_node.log')
-    m['rate_hz'] = rate_hz
-    m['dynamics_hz_nominal'] = rate_hz / dyn_divider
-    m['executor'] = executor
+    m.update(layout=layout, rate_hz=rate_hz, window_s=t1 - t0)
     return m
-
-
-def servo_log_summary(path: Path) -> dict:
-    """From the servo's log: stale-terms warnings, and its last status line."""
-    text = path.read_text(errors='replace') if path.exists() else ''
-    status = [ln for ln in text.splitlines() if 'local evaluations' in ln]
-    local = None
-    if status:
-        try:
-            local = int(status[-1].split('local evaluations')[1].split(',')[0])
-        except (IndexError, ValueError):
-            pass
-    return {'stale_warnings': text.count('dynamics_terms stale'),
-            'local_evaluations_last_status': local,
-            'tracebacks': text.count('Traceback')}  # fmt: skip
 
 
 # -- analysis -------------------------------------------------------------------------------
@@ -406,138 +454,90 @@ def _pct(x, q):
     return float(np.percentile(x, q)) if len(x) else float('nan')
 
 
-def _window(a: np.ndarray, t0: int, t1: int, col: int = 1) -> np.ndarray:
-    return a[(a[:, col] >= t0) & (a[:, col] <= t1)]
+def _values(data: dict, loop: str, t0: float, t1: float) -> list[dict]:
+    """The statuses of ``loop`` ('servo_node', ...) received in (t0 + 1, t1 + 0.5]: the
+    1 s windows inside [t0, t1], as numbers where they are."""
+    out = []
+    for r in data['rows']:
+        if r['name'].split(':')[0] == loop and t0 + 1.0 < r['recv'] <= t1 + 0.5:
+            v = {}
+            for k, x in r['values'].items():
+                try:
+                    v[k] = float(x)
+                except ValueError:
+                    v[k] = x
+            out.append(v)
+    return out
 
 
-def _periods(a: np.ndarray) -> tuple[np.ndarray, int]:
-    """Periods [s] between consecutive publications (source timestamps, consecutive sequence
-    numbers only), and the number of messages the monitor lost."""
-    if len(a) < 2:
-        return np.empty(0), 0
-    seq = a[:, 3]
-    ds = np.diff(a[:, 1]) * 1e-9
-    if np.all(seq == 0):  # no sequence numbers from this middleware
-        return ds, 0
-    dseq = np.diff(seq)
-    return ds[dseq == 1], int(np.sum(np.maximum(dseq - 1, 0)))
+def analyse(data: dict, t0: float, t1: float, rate_hz: float) -> dict:
+    """The metrics of one window from the loops' own statistics (module docstring)."""
+    servo = _values(data, 'servo_node', t0, t1)
+    arm = _values(data, 'arm_sim', t0, t1)
+    dyn = _values(data, 'dynamics_node', t0, t1)
 
+    def total(rows, key):
+        return float(sum(r.get(key, 0.0) for r in rows))
 
-def _rate(a: np.ndarray) -> float:
-    """Publications per second over the window (sequence numbers, or counts)."""
-    if len(a) < 2:
-        return float('nan')
-    n = (a[-1, 3] - a[0, 3]) if a[-1, 3] else len(a) - 1
-    return float(n / ((a[-1, 1] - a[0, 1]) * 1e-9))
+    def worst(rows, key):
+        xs = [r[key] for r in rows if isinstance(r.get(key), float) and np.isfinite(r[key])]
+        return max(xs) if xs else float('nan')
 
+    def median(rows, key):
+        xs = [r[key] for r in rows if isinstance(r.get(key), float) and np.isfinite(r[key])]
+        return float(np.median(xs)) if xs else float('nan')
 
-def analyse(data: dict, t0: int, t1: int, rate_hz: float, dyn_hz: float) -> dict:
-    """The metrics of one window (module docstring); times in s unless the key says."""
-    T = 1.0 / rate_hz
-    err, js, terms = (_window(data[k], t0, t1) for k in ('err', 'js', 'terms'))
-    per, lost_err = _periods(err)
-    dev = np.abs(per - T)
-    lat = (err[:, 2] - err[:, 0]) * 1e-9
-    pub = (err[:, 1] - err[:, 0]) * 1e-9
-    same_state = float(np.mean(np.diff(err[:, 0]) == 0)) if len(err) > 1 else float('nan')
-    js_per, lost_js = _periods(js)
-    t_per, lost_terms = _periods(terms)
-    age = (terms[:, 2] - terms[:, 0]) * 1e-9
+    periods = total(servo, 'periods')
+    span = total(servo, 'window_s')
+    n = np.array([r.get('periods', 0.0) for r in servo])
+    rms = np.array([r.get('tracking_rms_rad', np.nan) for r in servo])
+    ok = np.isfinite(rms) & (n > 0)
+    tracking = float(np.sqrt(np.sum(rms[ok] ** 2 * n[ok]) / np.sum(n[ok]))) if ok.any() else (
+        float('nan'))
     return {
-        'window_s': (t1 - t0) * 1e-9,
-        'servo_messages': int(len(err)),
-        'servo_rate_hz': _rate(err),
-        'period_dev_p50_s': _pct(dev, 50), 'period_dev_p99_s': _pct(dev, 99),
-        'period_dev_max_s': float(dev.max()) if len(dev) else float('nan'),
-        'missed_deadlines': int(np.sum(per > 1.5 * T)),
-        'periods_measured': int(len(per)),
-        'latency_p50_s': _pct(lat, 50), 'latency_p99_s': _pct(lat, 99),
-        'latency_max_s': float(lat.max()) if len(lat) else float('nan'),
-        'servo_pub_p50_s': _pct(pub, 50), 'servo_pub_p99_s': _pct(pub, 99),
-        'same_state_fraction': same_state,
-        'arm_rate_hz': _rate(js),
-        'arm_period_dev_p99_s': _pct(np.abs(js_per - T), 99),
-        'dynamics_rate_hz': _rate(terms),
-        'dynamics_period_dev_p99_s': _pct(np.abs(t_per - 1.0 / dyn_hz), 99),
-        'terms_age_p50_s': _pct(age, 50), 'terms_age_p99_s': _pct(age, 99),
-        'terms_age_max_s': float(age.max()) if len(age) else float('nan'),
-        'monitor_lost': {'err': lost_err, 'js': lost_js, 'terms': lost_terms},
-        'periods_s': per.tolist(),
-        'latency_s': lat.tolist(),
-    }  # fmt: skip
+        'windows': len(servo),
+        'servo_rate_hz': periods / span if span else float('nan'),
+        'servo_periods': periods,
+        'servo_missed': total(servo, 'missed'),
+        'servo_period_p99_us': median(servo, 'period_p99_us'),
+        'servo_period_max_us': worst(servo, 'period_max_us'),
+        'servo_exec_p50_us': median(servo, 'exec_p50_us'),
+        'servo_exec_p99_us': median(servo, 'exec_p99_us'),
+        'terms_age_p50_us': median(servo, 'terms_age_p50_us'),
+        'terms_age_p99_us': median(servo, 'terms_age_p99_us'),
+        'tracking_rms_rad': tracking,
+        'local_evaluations': worst(servo, 'local_evaluations'),
+        'commands_hz': total(arm, 'commands_hz') / len(arm) if arm else float('nan'),
+        'arm_rate_hz': total(arm, 'periods') / total(arm, 'window_s') if arm else float('nan'),
+        'arm_exec_p99_us': median(arm, 'exec_p99_us'),
+        'latency_p50_us': median(arm, 'latency_p50_us'),
+        'latency_p99_us': median(arm, 'latency_p99_us'),
+        'overruns': worst(arm, 'overruns'),
+        'dynamics_rate_hz': (total(dyn, 'periods') / total(dyn, 'window_s') if dyn
+                             else float('nan')),  # fmt: skip
+        'goal_sent': data.get('goal_sent'),
+    }
 
 
-def pct_of(x: float, T: float) -> str:
-    return f'{100 * x / T:.1f}'
+def lockstep_rms(rate_hz: float = 1000.0, duration_s: float = MOTION_S) -> float:
+    """The same motion in lockstep (:class:`puma560_control.harness.LockstepLoop`, the
+    shipped parameters but lockstep): overall tracking RMS [rad] over ``duration_s`` from
+    the goal, what the real-time runs are compared with."""
+    from puma560_control.harness import LockstepLoop, tracking_stats
 
-
-def loop_table(results: list[dict]) -> tuple[list[str], list[list[str]]]:
-    """Rows of the loop table (one per measured rate)."""
-    headers = ['servo Hz', 'achieved Hz', 'dev p50 %', 'dev p99 %', 'dev max %', 'missed',
-               'lat p50 us', 'lat p99 us', 'dyn Hz', 'terms age p50/p99 ms',
-               'CPU arm/dyn/servo/mon %', 'servo CPU us/period', 'others %', 'busy %',
-               'busy before %', 'p99<10%']  # fmt: skip
-    rows = []
-    for m in results:
-        T = 1.0 / m['rate_hz']
-        missed = 100 * m['missed_deadlines'] / max(1, m['periods_measured'])
-        c = m['cpu_pct']
-        cpu = '/'.join('-' if c.get(n) is None else f'{c[n]:.0f}'
-                       for n in ('arm_sim', 'dynamics_node', 'servo_node', 'monitor'))  # fmt: skip
-        servo_us = ('-' if c.get('servo_node') is None
-                    else f'{1e4 * c["servo_node"] / m["servo_rate_hz"]:.0f}')  # fmt: skip
-        rows.append([
-            f'{m["rate_hz"]:g}', f'{m["servo_rate_hz"]:.1f}',
-            pct_of(m['period_dev_p50_s'], T), pct_of(m['period_dev_p99_s'], T),
-            pct_of(m['period_dev_max_s'], T),
-            f'{m["missed_deadlines"]} ({missed:.2f}%)',
-            f'{m["latency_p50_s"] * 1e6:.0f}', f'{m["latency_p99_s"] * 1e6:.0f}',
-            f'{m["dynamics_rate_hz"]:.1f}',
-            f'{m["terms_age_p50_s"] * 1e3:.2f}/{m["terms_age_p99_s"] * 1e3:.2f}',
-            cpu, servo_us, f'{max(0.0, m["others_pct"]):.0f}', f'{m["machine_busy_pct"]:.0f}',
-            f'{m.get("busy_before_pct", float("nan")):.0f}',
-            'yes' if m['period_dev_p99_s'] < 0.1 * T else 'no',
-        ])  # fmt: skip
-    return headers, rows
-
-
-def sustains(m: dict) -> bool:
-    """The rate counts as sustained: p99 period deviation under 10 % of the period and the
-    achieved rate within 1 % of nominal."""
-    T = 1.0 / m['rate_hz']
-    return m['period_dev_p99_s'] < 0.1 * T and m['servo_rate_hz'] > 0.99 * m['rate_hz']
-
-
-def plot_histograms(results: list[dict], path: Path, title: str) -> None:
-    import matplotlib
-
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-
-    n = len(results)
-    cols = min(3, n)
-    rows = (n + cols - 1) // cols
-    fig, axes = plt.subplots(rows, cols, figsize=(4.6 * cols, 3.4 * rows), squeeze=False)
-    for ax, m in zip(axes.flat, results, strict=False):
-        T = 1.0 / m['rate_hz']
-        per = np.asarray(m['periods_s']) / T
-        bins = np.linspace(0, 3.0, 121)
-        ax.hist(np.clip(per, 0, 3.0), bins=bins, color='tab:blue')
-        for x, ls in ((1.0, '-'), (0.9, ':'), (1.1, ':'), (1.5, '--')):
-            ax.axvline(x, color='k' if x != 1.5 else 'tab:red', ls=ls, lw=0.8)
-        ax.set_yscale('log')
-        head = m.get('label') or f'{m["rate_hz"]:g} Hz'
-        ax.set_title(f'{head}\np99 dev {100 * m["period_dev_p99_s"] / T:.0f} %, missed '
-                     f'{m["missed_deadlines"]}, achieved {m["servo_rate_hz"]:.0f} Hz',
-                     fontsize=9)  # fmt: skip
-        ax.set_xlabel('servo period / nominal (clipped at 3)')
-        ax.set_ylabel('periods')
-    for ax in list(axes.flat)[n:]:
-        ax.axis('off')
-    fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    arm = {'publish_rate_hz': rate_hz}
+    with LockstepLoop(arm=arm, servo={'rate_hz': rate_hz},
+                      dynamics={'rate_hz': rate_hz / 4}) as loop:  # fmt: skip
+        loop.run_until(0.1)
+        if loop.send_goal([q for q, _ in MOTION], [t for _, t in MOTION], degrees=True) != (
+                'accepted'):
+            raise RuntimeError('the motion was rejected in lockstep')
+        t_goal = loop.time
+        loop.run_until(t_goal + duration_s)
+        rec = loop.record()
+    keep = rec['t'] >= t_goal
+    st = tracking_stats({k: v[keep] for k, v in rec.items()})
+    return float(np.sqrt(np.mean(st['rms'] ** 2)))
 
 
 if __name__ == '__main__':

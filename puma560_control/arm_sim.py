@@ -101,7 +101,10 @@ from .validation import RejectionLog, check_effort_command
 
 __all__ = ['ArmSim', 'main', 'PARAMS']
 
-MAX_CATCH_UP = 20  # real time: most periods integrated in one tick
+# Real time: most periods integrated in one tick (0.5 s at 1 kHz, ~5 ms of compiled RK4):
+# a stall of the process is replayed, as the physical arm would have moved on under the held
+# command; only a longer one is skipped over.
+MAX_CATCH_UP = 500
 
 PARAMS = [
     Param('joint_names', list(JOINT_NAMES), 'names of joints 1..6 in joint_states', 'strs',
@@ -269,19 +272,18 @@ class ArmSim(Node):
         else:
             self.plant.step(self.command, self.dt)
         self.steps += 1
-        if publish:
+        if publish:  # catching up (real time), only the last period is published
             self.publish_state()
-        elif self.decimation and self.steps % self.decimation == 0:
-            self._publish_decimated(self._stamp_ns())
 
     def _on_tick(self) -> None:
         """
         Real time: advance by as many periods as the wall (steady) clock has run since the
         start, so plant time keeps pace with wall time when ticks come late on a loaded
-        machine (the servo samples its reference at the states' wall-clock stamps). At most
-        ``MAX_CATCH_UP`` periods per tick; a longer stall is skipped over, counted in
-        ``overruns`` and logged (throttled), rather than replayed at full speed. Then, with
-        an in-process controller, read -> update -> write.
+        machine (the servo samples its reference at the states' wall-clock stamps): the arm
+        moves on under the held command, as a physical one would while its controller
+        stalls. At most ``MAX_CATCH_UP`` periods per tick; a longer stall is skipped over,
+        counted in ``overruns`` and logged (throttled). Then, with an in-process
+        controller, read -> update -> write.
         """
         start = time.perf_counter()
         now = time.monotonic()

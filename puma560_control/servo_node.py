@@ -206,7 +206,7 @@ class ServoNode(Node):
         logger = self.get_logger()
         self.core = ServoCore(config, Log(logger.info, logger.warn, logger.error), time.monotonic)
         self.by_state = p['trigger'] == 'joint_state'
-        self.loop = LoopStats(self.period)
+        self.loop = LoopStats(self.period, extras=('terms_age',))
         self._wire = JointStateWire(self.names)  # names_blob for the fast reader; ~/ messages
         self._cmd_wire = Float64ArrayWire(6)
         self._q, self._qd = np.empty(6), np.empty(6)
@@ -300,6 +300,8 @@ class ServoNode(Node):
         e = ref[0] - q
         self._err_sq += e * e
         self._err_n += 1
+        if core.terms is not None and not core.local_model:
+            self.loop.extra('terms_age', core.state.stamp - core.terms.stamp)
         if self._observe is not None and self._observe.due(core.state.stamp):
             self._publish_observation(e, command)
         return command

@@ -35,22 +35,23 @@ def stamp_seconds(stamp) -> float:
 
 def next_due(due: float | None, t: float, period: float) -> float:
     """
-    For a node acting on every joint state whose stamp reaches the next multiple of
-    ``period`` [s]: the first due + k period (k >= 1) later than the stamp t [s] just acted
-    on (t + period before the first). Arithmetic, not a loop: a stamp far ahead (a rogue
-    message at 1e6 s) costs nothing.
+    For a node acting on every joint state whose stamp reaches the next slot of a grid of
+    ``period`` [s]: the next due time after acting on the stamp t [s] (t + period before the
+    first). t belongs to the slot nearest it (a state up to half a period early counts for
+    its slot: real-time stamps jitter), and the next due time is the slot after. Arithmetic,
+    not a loop: a stamp far ahead (a rogue message at 1e6 s) costs nothing.
     """
     if due is None:
         return t + period
-    if due <= t + 1e-9:
-        due += (math.floor((t + 1e-9 - due) / period) + 1) * period
-    return due
+    k = math.floor((t - due) / period + 0.5)  # the slot of t; >= 0 when t is due
+    return due + (max(k, 0) + 1) * period
 
 
 class Decimator:
     """
     The ``trigger: joint_state`` schedule of a node running at ``period`` [s]: act on a
-    joint state iff its stamp reaches the next due time (:func:`next_due`).
+    joint state iff its stamp reaches the next due time, less half a period of jitter
+    (:func:`next_due`); with stamps on the grid (lockstep) exactly every period.
     ``reset()`` starts over from the next state (after a stream restart or an outage).
     """
 
@@ -60,7 +61,7 @@ class Decimator:
 
     def due(self, t: float) -> bool:
         """Whether the state stamped t [s] is due; if so, the schedule moves past it."""
-        if self._due is not None and t < self._due - 1e-9:
+        if self._due is not None and t < self._due - 0.5 * self.period:
             return False
         self._due = next_due(self._due, t, self.period)
         return True
