@@ -5,10 +5,11 @@ them over a real network link: two Linux network namespaces joined by a veth pai
 (and always removed) by this script. Needs root.
 
     sudo .venv/bin/python bench/bench_distributed.py [--rate 1000] [--duration 10]
-        [--discovery auto|multicast|peers] [--executor single|events|both] [--quick]
+        [--discovery auto|multicast|peers] [--quick]
 
-Layout: namespace A (10.56.0.1/24) runs arm_sim, servo_node, the monitor
-(:mod:`loopmon`) and send_goal; namespace B (10.56.0.2/24) runs dynamics_node. Every
+Layout: namespace A (10.56.0.1/24) runs arm_sim and servo_node (as two processes, or in the
+container with direct links) and the monitor (:mod:`loopmon`); namespace B (10.56.0.2/24)
+runs dynamics_node. Every
 process is ``ip netns exec <ns> <venv console script or venv python>`` with this process's
 environment (the venv), a fresh ROS_DOMAIN_ID, ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET, and
 Fast DDS restricted to UDPv4: both namespaces share /dev/shm and the host name, so with its
@@ -27,16 +28,16 @@ Discovery. First a probe (a publisher in B, a subscriber in A) for each way of d
 ``--discovery auto`` (default) measures with the first that worked, in that order (the least
 configuration first); ``multicast``, ``multicast-route`` or ``peers`` force one.
 
-Measured, at ``--rate`` (1 kHz; dynamics at a quarter): the loop numbers of
-bench_servo_loop.py, plus the age of the dynamics terms at the servo's namespace (receipt by
-the monitor in A minus the stamp of the joint state they were computed from, which itself
-crossed the veth to B first) and, as a reference, the same three nodes all in namespace A
-with the same transport (so the difference is the veth hop and the split). A UDP round trip
-over the veth (64-byte datagrams, Python echo) gives the link's own latency.
+Measured, at ``--rate`` (1 kHz; dynamics at a quarter), for the three-process layout and the
+container: the loop numbers of bench_servo_loop.py, plus the age of the dynamics terms the
+servo used (its /diagnostics: the state's stamp minus the stamp of the state the terms were
+computed from, which itself crossed the veth to B first) and, as a reference, the same
+layout all in namespace A with the same transport (so the difference is the veth hop and
+the split). A UDP round trip over the veth (64-byte datagrams, Python echo) gives the link's
+own latency.
 
-Writes ``bench/out/distributed.json`` and ``bench/out/distributed.png``; logs and the
-monitor's arrays in ``bench/out/distributed_logs/``. Without root (or without ``ip``) it says
-why and exits 0.
+Writes ``bench/out/distributed.json``; logs in ``bench/out/distributed_logs/``. Without root
+(or without ``ip``) it says why and exits 0.
 """
 
 from __future__ import annotations
@@ -291,21 +292,11 @@ def main(argv=None) -> int:
     ap.add_argument('--discovery', choices=('auto', 'multicast', 'multicast-route', 'peers'),
                     default='auto')  # fmt: skip
     ap.add_argument(
-        '--executor',
-        choices=('single', 'events', 'both'),
-        default='both',
-        help="'events': the console scripts as shipped (EventsExecutor); 'single': "
-        'bench/single_runner.py (SingleThreadedExecutor); both (default)',
-    )
-    ap.add_argument(
         '--no-reference', action='store_true', help='skip the all-in-one-namespace reference run'
     )
-    ap.add_argument('--quick', action='store_true', help='5 s, shipped executor only')
+    ap.add_argument('--quick', action='store_true', help='5 s windows')
     args = ap.parse_args(argv)
     duration = args.duration or (5.0 if args.quick else 10.0)
-    executors = ('single', 'events') if args.executor == 'both' else (args.executor,)
-    if args.quick and args.executor == 'both':
-        executors = ('events',)
 
     info = machine_info()
     print(machine_line(info))
@@ -389,26 +380,27 @@ def main(argv=None) -> int:
         def prefix_one(name):
             return net.prefix('a')
 
+        lock = loopmon.lockstep_rms(args.rate, duration)
         runs = []
-        for ex in executors:
-            layouts = [('split', prefix_split)] + ([] if args.no_reference
-                                                   else [('one ns', prefix_one)])  # fmt: skip
-            for layout, pref in layouts:
+        for layout in ('three processes',
+                       'container (arm_sim + servo_node), dynamics_node separate'):  # fmt: skip
+            where = [('split', prefix_split)] + ([] if args.no_reference
+                                                 else [('one ns', prefix_one)])  # fmt: skip
+            for place, pref in where:
                 t = time.perf_counter()
-                m = loopmon.run_loop(args.rate, duration, env=env, config=CONFIG, bin_dir=BIN,
-                                     logs=logs, tag=f'{ex}_{layout.replace(" ", "")}',
-                                     prefix_for=pref, executor=ex,
-                                     on_window=net.counters)  # fmt: skip
-                m['layout'] = layout
-                where = 'dynamics in B, arm+servo in A' if layout == 'split' else 'all in A'
-                m['label'] = f'{where}, {ex}'
+                tag = f'{layout.split()[0]}_{place.replace(" ", "")}'
+                m = loopmon.run_layout(layout, args.rate, duration, env=env, config=CONFIG,
+                                       bin_dir=BIN, logs=logs, tag=tag, prefix_for=pref,
+                                       on_window=net.counters)  # fmt: skip
+                m['place'] = place
+                m['floor_pct'] = float('nan')
+                m['rms_ratio'] = m['tracking_rms_rad'] / lock
                 m['veth'] = veth_rates(m['window_hooks'])
                 runs.append(m)
-                print(f'  [{ex}, {layout}] achieved {m["servo_rate_hz"]:.1f} Hz, p99 dev '
-                      f'{100 * m["period_dev_p99_s"] * args.rate:.1f} %, dynamics '
-                      f'{m["dynamics_rate_hz"]:.1f} Hz, terms age p50 '
-                      f'{m["terms_age_p50_s"] * 1e3:.2f} ms ({time.perf_counter() - t:.0f} s)',
-                      flush=True)  # fmt: skip
+                print(f'  [{loopmon.SHORT[layout]}, {place}] servo {m["servo_rate_hz"]:.1f} Hz, '
+                      f'CPU {m["cpu_loop_pct"]:.0f} %, dynamics {m["dynamics_rate_hz"]:.1f} '
+                      f'Hz, terms age p50 {m["terms_age_p50_us"] / 1e3:.2f} ms '
+                      f'({time.perf_counter() - t:.0f} s)', flush=True)  # fmt: skip
     finally:
         net.close()
         signal.signal(signal.SIGTERM, old_term)
@@ -417,49 +409,36 @@ def main(argv=None) -> int:
             if ln.split()[0] in net.ns.values()]  # fmt: skip
     report['namespaces_left'] = left
 
-    headers, rows = loopmon.loop_table(runs)
-    headers = ['layout', 'executor'] + headers[1:]
-    rows = [[m['layout'], m['executor']] + r[1:] for m, r in zip(runs, rows, strict=True)]
+    headers, rows = loopmon.layout_table(runs, [f'{loopmon.SHORT[m["layout"]]}, {m["place"]}'
+                                                for m in runs])  # fmt: skip
+    keep = [h for h in headers if h not in ('floor %', 'CPU / floor')]
+    rows = [[r[headers.index(h)] for h in keep] for r in rows]
+    headers = keep
     print()
     print(fmt_table(headers, rows, f'Servo loop at {args.rate:g} Hz across two network '
                     f'namespaces (split: dynamics_node in B, the rest in A; one ns: all in A), '
                     f'Fast DDS UDPv4, discovery {names[discovery]}; columns as in '
-                    'bench_servo_loop; '
-                    "terms age = receipt in A minus the joint state's stamp"))  # fmt: skip
-    age_h = ['layout', 'executor', 'terms age p50 ms', 'p99 ms', 'max ms', 'dyn Hz',
-             'lat p50 us', 'lat p99 us', 'stale warn.', 'mon. lost e/j/t', 'veth A->B kB/s',
+                    'bench_servo_loop'))  # fmt: skip
+    age_h = ['layout', 'terms age p50 ms', 'p99 ms', 'dyn Hz', 'local ev.', 'veth A->B kB/s',
              'B->A kB/s', 'pkt/s A->B/B->A']  # fmt: skip
-    age = [[m['layout'], m['executor'], f'{m["terms_age_p50_s"] * 1e3:.2f}',
-            f'{m["terms_age_p99_s"] * 1e3:.2f}', f'{m["terms_age_max_s"] * 1e3:.2f}',
-            f'{m["dynamics_rate_hz"]:.1f}', f'{m["latency_p50_s"] * 1e6:.0f}',
-            f'{m["latency_p99_s"] * 1e6:.0f}', str(m['servo_log']['stale_warnings']),
-            '/'.join(str(v) for v in m['monitor_lost'].values()),
+    age = [[f'{loopmon.SHORT[m["layout"]]}, {m["place"]}',
+            f'{m["terms_age_p50_us"] / 1e3:.2f}', f'{m["terms_age_p99_us"] / 1e3:.2f}',
+            f'{m["dynamics_rate_hz"]:.1f}', f'{m["local_evaluations"]:.0f}',
             f'{m["veth"]["a_to_b"]["kB_s"]:.1f}', f'{m["veth"]["b_to_a"]["kB_s"]:.1f}',
             f'{m["veth"]["a_to_b"]["pkt_s"]:.0f}/{m["veth"]["b_to_a"]["pkt_s"]:.0f}']
            for m in runs]  # fmt: skip
     print()
-    print(
-        fmt_table(
-            age_h,
-            age,
-            'Dynamics terms at the servo, and the traffic over the veth '
-            '(one ns: only what crosses to B, i.e. nothing but discovery)',
-        )
-    )
+    print(fmt_table(age_h, age, 'Dynamics terms at the servo (age = state stamp minus the '
+                    "stamp of the terms' state), and the traffic over the veth (one ns: only "
+                    'what crosses to B, i.e. nothing but discovery)'))  # fmt: skip
     elapsed = time.perf_counter() - t_start
     print(f'\nnamespaces removed: {"yes" if not left else "NO: " + str(left)}; {elapsed:.0f} s. '
           f'{machine_line()} (at the end)')  # fmt: skip
     report.update({'runs': runs, 'elapsed_s': elapsed, 'loadavg_end': machine_info()['loadavg'],
                    'markdown': fmt_markdown(headers, rows),
                    'markdown_terms': fmt_markdown(age_h, age)})  # fmt: skip
-    (OUT / f'{stem}.json').write_text(json.dumps(report, indent=1))
-    loopmon.plot_histograms(
-        runs,
-        OUT / f'{stem}.png',
-        f'servo period histograms at {args.rate:g} Hz, two network '
-        f'namespaces over veth ({info["cpu"]}, {info["cores"]} cores)',
-    )
-    print(f'Wrote {OUT / (stem + ".json")} and {OUT / (stem + ".png")}')
+    (OUT / f'{stem}.json').write_text(json.dumps(report, indent=1, default=float))
+    print(f'Wrote {OUT / (stem + ".json")}')
     return 0
 
 

@@ -1,37 +1,44 @@
 """
-The servo loop over ROS 2 in real time: arm_sim, dynamics_node and servo_node as three
-processes on loopback (the console scripts with config/puma560.yaml), measured by a fourth
-(:mod:`loopmon`), for several servo rates with the dynamics at a quarter of it.
+The servo loop over ROS 2 in real time, per process layout: CPU, servo rate, tracking
+against lockstep and stamp -> command latency, with this machine's floors measured in the
+same run.
 
-    .venv/bin/python bench/bench_servo_loop.py [--rates 500 1000 2000 ...] [--duration S]
-                                               [--executor single|events|both] [--quick]
+    .venv/bin/python bench/bench_servo_loop.py [--quick] [--layouts N ...] [--no-search]
 
-Per rate: arm_sim ``publish_rate_hz`` = servo ``rate_hz`` = R, dynamics_node ``rate_hz`` =
-R / 4; a fresh ROS_DOMAIN_ID and ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST; the monitor waits
-until the loop runs, then send_goal starts a 10 s motion (the standard target and back,
-twice) and the window of ``--duration`` s (default 10) begins. Before each rate the script
-waits (up to 10 s) for the machine to be at most 25 % busy. Reported: achieved servo rate,
-period deviation from nominal (p50/p99/max, % of the period), missed deadlines (periods >
-1.5x nominal), latency from the joint state's stamp to the receipt of the error message
-computed from it (p50/p99), the dynamics update rate and the terms' age at receipt, CPU per
-process (% of one core; for the servo also per period), what the rest of the machine used
-meanwhile (other users), and how busy the whole machine was (% of all cores).
+Layouts (:data:`loopmon.LAYOUTS`): the three console scripts as separate processes; the
+container with arm_sim and servo_node (direct in-process links) and dynamics_node as its
+own process, the configuration terms crossing at 250 Hz (the paper's split); the same
+container with topics inside instead of direct links (what the direct links save); all
+three in one container. Each with the shipped config/puma560.yaml (servo and arm at the rate,
+dynamics at a quarter), a fresh ROS domain on loopback, the motion of :data:`loopmon.MOTION`
+(the standard target and back, twice, 10 s) sent once by the monitor, and a 10 s window
+from the goal. Before each run the script waits (up to 10 s) for the machine to be at most
+25 % busy.
 
-Rates: 500, 1000 and 2000 Hz, then a search for the highest sustained rate (p99 period
-deviation under 10 % and achieved rate within 1 % of nominal) on the grid
-100, 250, 500, 750, 1000, 1500, 2000, 2500, 3000, 4000, 5000 Hz: upward from the highest
-rate that held, or downward from 500 Hz if none did (at most three more runs each).
+Reported per layout at 1 kHz: CPU of the layout's processes [% of one core] over the window
+(/proc, all threads) beside its floor (below) and the ratio; the servo's achieved rate
+(its periods per second, from its /diagnostics) and the effort commands arm_sim received
+per second; missed periods (> 1.5 x nominal); the servo's period and execution time p99;
+the latency at arm_sim from publishing a state to receiving the command computed from it
+(p50, p99); the real-time tracking RMS over the motion against the same motion in lockstep
+(:func:`loopmon.lockstep_rms`); the dynamics rate; what the rest of the machine used.
 
-Executors: ``events`` runs the console scripts as shipped (``runner.run``: EventsExecutor);
-``single`` runs the same node classes on a SingleThreadedExecutor (bench/single_runner.py),
-the executor the scripts used before. Default: both,
-interleaved per rate. First, the "floor": the jitter this machine allows before any project
-code runs, from a plain Python loop sleeping to 1 ms deadlines and an empty 1 kHz rclpy timer
-alone in a process (per executor).
+Floors (same run; :func:`loopmon.floor`): an empty 1 kHz timer alone (the least any
+real-time loop here costs), a JointState and a 6-value answer exchanged each period between
+two processes (what a process boundary in the loop costs, reliable and best effort), the
+same two nodes in one process, and a plain Python loop sleeping to 1 ms deadlines (the
+jitter this VM allows). The floor of a layout: two processes for "three processes" (the
+loop crosses a process boundary twice per period), the timer for the containers (the loop
+is a timer and function calls).
 
-These are one run's distributions on a shared machine: nothing here passes or fails on time.
-Writes ``bench/out/servo_loop.json`` and ``bench/out/servo_loop.png`` (period histogram per
-rate); the nodes' logs and the monitor's raw arrays go to ``bench/out/servo_loop_logs/``.
+Then: the QoS of the streams in the three-process layout (best effort, the shipped choice,
+against reliable); optional scheduling (SCHED_FIFO 50 and CPU pinning) for the container;
+and per layout the highest servo rate (1.5, 2, 3, 4 kHz) at which it still achieves
+>= 99 % with its CPU under one core.
+
+These are one run's numbers on a shared machine: nothing here passes or fails on time.
+Writes ``bench/out/servo_loop.json`` (``servo_loop_quick.json`` with ``--quick``); logs in
+``bench/out/servo_loop_logs/``.
 """
 
 from __future__ import annotations
@@ -46,7 +53,6 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-import loopmon  # noqa: E402
 from benchutil import (  # noqa: E402
     BIN,
     CONFIG,
@@ -58,194 +64,160 @@ from benchutil import (  # noqa: E402
     machine_line,
 )
 
-DEFAULT_RATES = (500, 1000, 2000)
-# The search grid beyond the defaults: up from the highest sustained rate, down from 500 Hz
-# when nothing holds (at most three more runs per executor).
-SEARCH = (100, 250, 500, 750, 1000, 1500, 2000, 2500, 3000, 4000, 5000)
+domain = isolate_ros(localhost=True)  # before rclpy is imported (loopmon.lockstep_rms)
+
+import loopmon  # noqa: E402
+
 GOAL_HZ = 1000.0
+SEARCH_HZ = (1500.0, 2000.0, 3000.0, 4000.0)
+# The issue's goals per layout: CPU [% of one core], rate [Hz], RMS ratio, latency p50 [us]
+GOALS = {'three processes': (80.0, 990.0, 2.0, 500.0),
+         'container (arm_sim + servo_node), dynamics_node separate': (50.0, 990.0, 2.0, 200.0)}
+FLOOR_OF = {'three processes': 'two processes'}  # others: the timer
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    ap.add_argument(
-        '--rates',
-        type=float,
-        nargs='+',
-        default=None,
-        help=f'servo rates [Hz] (default {" ".join(map(str, DEFAULT_RATES))})',
-    )
-    ap.add_argument('--duration', type=float, default=None, help='window per rate [s] (10)')
-    ap.add_argument('--quick', action='store_true', help='500, 1000, 2000 Hz, 5 s each')
-    ap.add_argument(
-        '--executor',
-        choices=('single', 'events', 'both'),
-        default='both',
-        help="'events': the console scripts as shipped (EventsExecutor); 'single': the "
-        "same nodes on a SingleThreadedExecutor (bench/single_runner.py); 'both': each "
-        'rate with both',
-    )
+    ap.add_argument('--quick', action='store_true', help='5 s windows, no search, no extras')
+    ap.add_argument('--layouts', type=int, nargs='+', help='indices into loopmon.LAYOUTS')
+    ap.add_argument('--no-search', action='store_true', help='skip the highest-rate search')
+    ap.add_argument('--duration', type=float, help='window per run [s] (10)')
     args = ap.parse_args(argv)
-    rates = args.rates or ((500, 1000, 2000) if args.quick else DEFAULT_RATES)
-    duration = args.duration or (5.0 if args.quick else 10.0)
-
-    executors = ('single', 'events') if args.executor == 'both' else (args.executor,)
-    if args.quick and args.executor == 'both':
-        executors = ('events',)
-
-    # Ctrl-C stops the nodes (run_loop's finally), also when a shell started this in the
-    # background with SIGINT ignored; SIGTERM likewise.
+    duration = args.duration or (5.0 if args.quick else loopmon.MOTION_S)
+    names = list(loopmon.LAYOUTS)
+    layouts = [names[i] for i in args.layouts] if args.layouts else names
     signal.signal(signal.SIGINT, signal.default_int_handler)
     signal.signal(signal.SIGTERM, lambda signum, frame: sys.exit(128 + signum))
-    domain = isolate_ros(localhost=True)
     env = dict(os.environ)
     info = machine_info()
     print(machine_line(info))
-    print(f'ROS_DOMAIN_ID={domain}, discovery LOCALHOST; window {duration:g} s per rate; '
-          f'executors {", ".join(executors)}')  # fmt: skip
+    print(f'ROS_DOMAIN_ID={domain}, discovery LOCALHOST; {duration:g} s windows', flush=True)
     stem = 'servo_loop_quick' if args.quick else 'servo_loop'
     logs = OUT / f'{stem}_logs'
     t_start = time.perf_counter()
-    results = {ex: [] for ex in executors}
+    report = {'machine': info, 'duration_s': duration, 'ros_domain_id': domain}
 
-    def measure(rate: float, ex: str) -> dict:
-        t = time.perf_counter()
-        m = loopmon.run_loop(rate, duration, env=env, config=CONFIG, bin_dir=BIN, logs=logs,
-                             tag=f'{ex}_{rate:g}Hz', executor=ex)  # fmt: skip
-        m['loadavg_after'] = machine_info()['loadavg']
-        results[ex].append(m)
-        T = 1.0 / rate
-        print(f'  [{ex}] {rate:g} Hz: achieved {m["servo_rate_hz"]:.1f} Hz, p99 dev '
-              f'{100 * m["period_dev_p99_s"] / T:.1f} %, missed {m["missed_deadlines"]}, '
-              f'dynamics {m["dynamics_rate_hz"]:.1f} Hz, busy {m["machine_busy_pct"]:.0f} % '
-              f'({time.perf_counter() - t:.0f} s)', flush=True)  # fmt: skip
+    # -- floors
+    floors = {}
+    for kind, rel in (('timer', 'reliable'), ('two processes', 'reliable'),
+                      ('two processes', 'best_effort'), ('one process', 'reliable'),
+                      ('sleep', 'reliable')):  # fmt: skip
+        loopmon.wait_quiet()
+        f = loopmon.floor(kind, env, GOAL_HZ, reliability=rel)
+        key = kind if kind in ('timer', 'sleep', 'one process') else f'{kind}, {rel}'
+        floors[key] = f
+        print(f'  floor {key}: CPU {f["cpu_pct"]:.1f} %, period dev p99 '
+              f'{f["dev_p99_pct"]:.0f} %, missed {f["missed"]} of {f["periods"]} (machine '
+              f'{f["machine_busy_pct"]:.0f} % busy)', flush=True)  # fmt: skip
+    report['floors'] = floors
+
+    def floor_cpu(layout: str) -> float:
+        kind = FLOOR_OF.get(layout, 'timer')
+        return floors[f'{kind}, best_effort' if kind == 'two processes' else kind]['cpu_pct']
+
+    lock = loopmon.lockstep_rms(GOAL_HZ, duration)
+    report['lockstep_rms_rad'] = lock
+    print(f'  lockstep, same motion: tracking RMS {lock * 1e3:.4f} mrad', flush=True)
+
+    def measure(layout, rate, tag, extra=None):
+        m = loopmon.run_layout(layout, rate, duration, env=env, config=CONFIG, bin_dir=BIN,
+                               logs=logs, tag=tag, extra_params=extra)  # fmt: skip
+        m['floor_pct'] = floor_cpu(layout)
+        m['rms_ratio'] = m['tracking_rms_rad'] / lock if rate == GOAL_HZ else float('nan')
+        print(f'  [{loopmon.SHORT[layout]} @ {rate:g} Hz{", " + tag if extra else ""}] CPU '
+              f'{m["cpu_loop_pct"]:.0f} %, servo {m["servo_rate_hz"]:.1f} Hz, commands '
+              f'{m["commands_hz"]:.1f} Hz, latency p50 {m["latency_p50_us"]:.0f} us, RMS x'
+              f'{m["rms_ratio"]:.2f}, others {m["others_pct"]:.0f} %', flush=True)  # fmt: skip
         return m
 
-    floors = {ex: loopmon.timer_floor(GOAL_HZ, ex, env) for ex in ('sleep', *executors)}
-    for ex, f in floors.items():
-        what = ('a plain Python loop sleeping to 1 ms deadlines' if ex == 'sleep'
-                else f'an empty {GOAL_HZ:g} Hz rclpy timer alone ({ex})')  # fmt: skip
-        print(f'  floor: {what}: period dev p50 {f["dev_p50_pct"]:.1f} %, p99 '
-              f'{f["dev_p99_pct"]:.1f} %, missed {f["missed"]} of {f["periods"]} (machine '
-              f'{f["machine_busy_pct"]:.0f} % busy)')  # fmt: skip
+    # -- the layouts at 1 kHz
+    runs = [measure(layout, GOAL_HZ, f'{i}_1000') for i, layout in enumerate(layouts)]
+    report['layouts'] = runs
+    headers, rows = loopmon.layout_table(runs)
+    print()
+    print(fmt_table(headers, rows, "Layouts at 1 kHz (CPU of the layout's processes in % of "
+                    'one core; floor: the least such a layout costs here; servo Hz from its '
+                    '/diagnostics, commands Hz received by arm_sim; lat = state published -> '
+                    'its command received, at arm_sim; RMS x = real-time tracking RMS / '
+                    'lockstep; others = the rest of the machine, % of one core)'))
+    report['layouts_markdown'] = fmt_markdown(headers, rows)
+    verdicts = goal_lines(runs)
+    print('\n'.join(verdicts))
+    report['goals'] = verdicts
 
-    for rate in rates:  # interleaved, so that both executors see similar machine noise
-        for ex in executors:
-            measure(rate, ex)
-    if not args.rates:  # search: up while the highest holds, down while the lowest fails
-        for ex in executors:
-            for _ in range(3):
-                done = {m['rate_hz']: loopmon.sustains(m) for m in results[ex]}
-                ok = [r for r, good in done.items() if good]
-                top = max(ok, default=None)
-                if top is None:
-                    nxt = next((r for r in reversed(SEARCH) if r < min(done)), None)
-                else:
-                    nxt = next((r for r in SEARCH if r > top and r not in done), None)
-                    if nxt is not None and any(r < nxt and not g for r, g in done.items()
-                                               if r > top):  # fmt: skip
-                        nxt = None  # a rate between top and nxt already failed
-                if nxt is None:
+    if not args.quick:
+        # -- QoS of the streams, three processes
+        three = next((m for m in runs if m['layout'] == 'three processes'), None)
+        if three is not None:
+            rel = {'arm_sim': {'command_qos': 'reliable'},
+                   'servo_node': {'state_qos': 'reliable'},
+                   'dynamics_node': {'state_qos': 'reliable'}}  # fmt: skip
+            m = measure('three processes', GOAL_HZ, 'qos_reliable', rel)
+            report['qos'] = {'best_effort': three, 'reliable': m}
+            headers, rows = loopmon.layout_table([three, m], ['best effort (shipped)', 'reliable'])
+            print()
+            print(fmt_table(headers, rows, 'Three processes: stream QoS of the subscribers'))
+            report['qos_markdown'] = fmt_markdown(headers, rows)
+        # -- scheduling, the container
+        cont = next((m for m in runs if m['layout'].startswith('container (arm')), None)
+        if cont is not None:
+            fifo = {n: {'thread_priority': 50} for n in ('arm_sim', 'servo_node',
+                                                         'dynamics_node')}  # fmt: skip
+            pinned = {n: {'cpu_affinity': [1]} for n in ('arm_sim', 'servo_node')}
+            pinned['dynamics_node'] = {'cpu_affinity': [0]}
+            sched = [cont, measure(cont['layout'], GOAL_HZ, 'fifo', fifo),
+                     measure(cont['layout'], GOAL_HZ, 'pinned', pinned)]  # fmt: skip
+            report['scheduling'] = sched
+            headers, rows = loopmon.layout_table(sched, ['normal (shipped)', 'SCHED_FIFO 50',
+                                                 'pinned: loop CPU 1, dynamics CPU 0'])
+            print()
+            print(fmt_table(headers, rows, 'Container + dynamics: optional scheduling'))
+            report['scheduling_markdown'] = fmt_markdown(headers, rows)
+    # -- the highest rate per layout
+    if not (args.quick or args.no_search):
+        best = {}
+        for i, layout in enumerate(layouts):
+            base = next(m for m in runs if m['layout'] == layout)
+            held = base if loopmon.sustains(base) else None
+            for rate in SEARCH_HZ:
+                if held is None:
                     break
-                measure(float(nxt), ex)
-
-    report = {'machine': info, 'duration_s': duration, 'ros_domain_id': domain,
-              'timer_floor': floors, 'executors': {}}  # fmt: skip
-    for ex in executors:
-        res = sorted(results[ex], key=_rate)
-        label = EXECUTOR_LABEL[ex]
-        headers, rows = loopmon.loop_table(res)
+                m = measure(layout, rate, f'{i}_{rate:g}')
+                report.setdefault('search', []).append(m)
+                if not loopmon.sustains(m):
+                    break
+                held = m
+            best[layout] = None if held is None else held['rate_hz']
+        report['highest_rate_hz'] = best
         print()
-        print(fmt_table(headers, rows, f'Servo loop over ROS 2, three processes on loopback, '
-                        f'{label} (dev = |period - nominal| in % of the period; missed = '
-                        'periods > 1.5x; lat = joint-state stamp -> receipt of the error '
-                        'message; CPU in % of one core; others = the rest of the machine, % of '
-                        'one core; busy = whole machine, % of all cores; busy before = the '
-                        'same in the 1 s before the nodes started)'))  # fmt: skip
-        extra_h, extra = detail_table(res)
-        print()
-        print(
-            fmt_table(
-                extra_h,
-                extra,
-                'Details (stamp->servo pub: joint-state stamp to the '
-                "servo's write of the error message; same state: periods that reused "
-                'the previous joint state; local ev.: last servo status line; mon. '
-                'lost: messages the monitor missed, error/joint_states/terms)',
-            )
-        )
-        best = max((m['rate_hz'] for m in res if loopmon.sustains(m)), default=None)
-        failed_below = [
-            m['rate_hz']
-            for m in res
-            if best is not None and m['rate_hz'] < best and not loopmon.sustains(m)
-        ]
-        at_goal = next((m for m in res if m['rate_hz'] == GOAL_HZ), None)
-        goal_met = None
-        print()
-        if best is None:
-            print(f'[{ex}] highest sustained servo rate: none of the measured rates')
-        else:
-            note = f' (but not at {failed_below} Hz)' if failed_below else ''
-            print(f'[{ex}] highest sustained servo rate (p99 period deviation < 10 %, rate '
-                  f'within 1 %): {best:g} Hz{note}')  # fmt: skip
-        if at_goal is not None:
-            dyn_ok = at_goal['dynamics_rate_hz'] > 0.99 * GOAL_HZ / 4
-            goal_met = bool(loopmon.sustains(at_goal) and dyn_ok)
-            print(f'[{ex}] goal (>= 1 kHz servo with 250 Hz configuration updates on '
-                  f'{info["cores"]} cores): {"MET" if goal_met else "NOT MET"} in this run '
-                  f'(1 kHz: p99 dev {100 * at_goal["period_dev_p99_s"] * GOAL_HZ:.1f} %, '
-                  f'achieved {at_goal["servo_rate_hz"]:.1f} Hz, dynamics '
-                  f'{at_goal["dynamics_rate_hz"]:.1f} Hz)')  # fmt: skip
-        report['executors'][ex] = {
-            'label': label, 'highest_sustained_hz': best, 'goal_met': goal_met,
-            'results': res, 'markdown': fmt_markdown(headers, rows),
-            'markdown_details': fmt_markdown(extra_h, extra)}  # fmt: skip
+        print('Highest servo rate with >= 99 % achieved and the CPU under one core (tried '
+              f'1, {", ".join(f"{r / 1e3:g}" for r in SEARCH_HZ)} kHz):')
+        for layout, r in best.items():
+            print(f'  {layout}: ' + (f'{r:g} Hz' if r else 'none of the tried rates'))
     elapsed = time.perf_counter() - t_start
-    print(
-        f'\n{sum(len(r) for r in results.values())} runs, {elapsed:.0f} s. '
-        f'{machine_line()} (at the end)'
-    )
     report['elapsed_s'] = elapsed
-    report['loadavg_end'] = machine_info()['loadavg']
+    print(f'\n{elapsed:.0f} s. {machine_line()} (at the end)')
     OUT.mkdir(parents=True, exist_ok=True)
-    (OUT / f'{stem}.json').write_text(json.dumps(report, indent=1))
-    for ex in executors:
-        suffix = '' if ex == 'single' else f'_{ex}'
-        loopmon.plot_histograms(sorted(results[ex], key=_rate), OUT / f'{stem}{suffix}.png',
-                                f'servo period histograms, three processes on loopback, '
-                                f'{EXECUTOR_LABEL[ex]}, {duration:g} s per rate '
-                                f'({info["cpu"]}, {info["cores"]} cores)')  # fmt: skip
-        print(f'Wrote {OUT / (stem + suffix + ".png")}')
+    (OUT / f'{stem}.json').write_text(json.dumps(report, indent=1, default=float))
     print(f'Wrote {OUT / (stem + ".json")}')
     return 0
 
 
-EXECUTOR_LABEL = {'events': 'console scripts as shipped (EventsExecutor)',
-                  'single': 'what-if: same nodes on a SingleThreadedExecutor'}  # fmt: skip
-
-
-def _rate(m: dict) -> float:
-    return m['rate_hz']
-
-
-def detail_table(res: list[dict]) -> tuple[list[str], list[list[str]]]:
-    headers = ['servo Hz', 'stamp->servo pub p50 us', 'p99 us', 'same state %', 'arm Hz',
-               'arm dev p99 %', 'dyn dev p99 %', 'stale warn.', 'local ev.',
-               'mon. lost e/j/t', 'exit codes']  # fmt: skip
-    rows = [[f'{m["rate_hz"]:g}', f'{m["servo_pub_p50_s"] * 1e6:.0f}',
-             f'{m["servo_pub_p99_s"] * 1e6:.0f}', f'{100 * m["same_state_fraction"]:.1f}',
-             f'{m["arm_rate_hz"]:.1f}', pct_of_period(m['arm_period_dev_p99_s'], m['rate_hz']),
-             pct_of_period(m['dynamics_period_dev_p99_s'], m['dynamics_hz_nominal']),
-             str(m['servo_log']['stale_warnings']),
-             str(m['servo_log']['local_evaluations_last_status']),
-             '/'.join(str(v) for v in m['monitor_lost'].values()),
-             ' '.join(f'{k[0]}{v}' for k, v in m['exit_codes'].items())]
-            for m in res]  # fmt: skip
-    return headers, rows
-
-
-def pct_of_period(x: float, hz: float) -> str:
-    return f'{100 * x * hz:.1f}'
+def goal_lines(runs: list[dict]) -> list[str]:
+    out = []
+    for m in runs:
+        goal = GOALS.get(m['layout'])
+        if goal is None:
+            continue
+        cpu, hz, ratio, lat = goal
+        checks = [(f'CPU {m["cpu_loop_pct"]:.0f} % <= {cpu:g}', m['cpu_loop_pct'] <= cpu),
+                  (f'servo {m["servo_rate_hz"]:.1f} Hz >= {hz:g}', m['servo_rate_hz'] >= hz),
+                  (f'RMS x{m["rms_ratio"]:.2f} <= {ratio:g}', m['rms_ratio'] <= ratio),
+                  (f'latency p50 {m["latency_p50_us"]:.0f} us <= {lat:g}',
+                   m['latency_p50_us'] <= lat)]  # fmt: skip
+        out.append(f'goal, {loopmon.SHORT[m["layout"]]}: '
+                   + ', '.join(f'{text} {"MET" if ok else "NOT MET"}' for text, ok in checks))
+    return out
 
 
 if __name__ == '__main__':

@@ -540,6 +540,30 @@ def lockstep_rms(rate_hz: float = 1000.0, duration_s: float = MOTION_S) -> float
     return float(np.sqrt(np.mean(st['rms'] ** 2)))
 
 
+def sustains(m: dict) -> bool:
+    """A rate holds: >= 99 % of it achieved, and the layout's CPU under one core."""
+    return m['servo_rate_hz'] >= 0.99 * m['rate_hz'] and m['cpu_loop_pct'] < 100.0
+
+
+def layout_table(runs: list[dict], labels=None) -> tuple[list[str], list[list[str]]]:
+    headers = ['layout', 'CPU %', 'per process %', 'floor %', 'CPU / floor', 'servo Hz',
+               'commands Hz', 'missed', 'period p99 us', 'exec p99 us', 'lat p50/p99 us',
+               'RMS x', 'dyn Hz', 'others %']  # fmt: skip
+    rows = []
+    for k, m in enumerate(runs):
+        per = '/'.join(f'{v:.0f}' for n, v in m['cpu_pct'].items() if n != 'monitor' and v)
+        rows.append([labels[k] if labels else SHORT[m['layout']],
+                     f'{m["cpu_loop_pct"]:.0f}', per, f'{m["floor_pct"]:.0f}',
+                     f'{m["cpu_loop_pct"] / m["floor_pct"]:.2f}', f'{m["servo_rate_hz"]:.1f}',
+                     f'{m["commands_hz"]:.1f}', f'{m["servo_missed"]:.0f}',
+                     f'{m["servo_period_p99_us"]:.0f}', f'{m["servo_exec_p99_us"]:.0f}',
+                     f'{m["latency_p50_us"]:.0f}/{m["latency_p99_us"]:.0f}',
+                     f'{m["rms_ratio"]:.2f}', f'{m["dynamics_rate_hz"]:.1f}',
+                     f'{max(0.0, m["others_pct"]):.0f}'])  # fmt: skip
+    return headers, rows
+
+
+
 if __name__ == '__main__':
     if len(sys.argv) > 1 and sys.argv[1] == 'monitor':
         sys.exit(monitor_main(sys.argv[2:]))
