@@ -62,6 +62,8 @@ from typing import NamedTuple
 import numpy as np
 import ruckig
 
+from puma560_dynamics.parameters import MAX_VELOCITY, POSITION_MAX_DEG, POSITION_MIN_DEG
+
 from .validation import joint_index, real_vector
 
 __all__ = [
@@ -123,11 +125,10 @@ class JointLimits:
         return self.position_min.shape[0]
 
 
-# The PUMA 560's usual joint ranges and this project's trajectory limits (module docstring):
-# the servo's parameter defaults and the tests' limits.
-POSITION_MIN_DEG = (-160.0, -225.0, -45.0, -110.0, -100.0, -266.0)
-POSITION_MAX_DEG = (160.0, 45.0, 225.0, 170.0, 100.0, 266.0)
-MAX_VELOCITY = (2.0, 2.0, 2.0, 4.0, 4.0, 4.0)  # [rad/s]
+# The PUMA 560's usual joint ranges and velocity limits come from puma560_dynamics.parameters
+# (imported above under the same names; the URDF uses them too), this project's acceleration
+# and jerk limits are defined here (module docstring): the servo's parameter defaults and the
+# tests' limits.
 MAX_ACCELERATION = (5.0, 5.0, 5.0, 10.0, 10.0, 10.0)  # [rad/s^2]
 MAX_JERK = (30.0, 30.0, 30.0, 60.0, 60.0, 60.0)  # [rad/s^3]
 PUMA560_LIMITS = JointLimits(np.deg2rad(POSITION_MIN_DEG), np.deg2rad(POSITION_MAX_DEG),

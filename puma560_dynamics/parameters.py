@@ -39,6 +39,9 @@ __all__ = [
     'GEAR_RATIO',
     'MAX_TORQUE',
     'BREAKAWAY_TORQUE',
+    'POSITION_MIN_DEG',
+    'POSITION_MAX_DEG',
+    'MAX_VELOCITY',
     'TABLE_A3',
     'TABLE_A3_TOL',
     'Link',
@@ -56,6 +59,12 @@ DH_D = np.array([0.0, 0.2435, -0.0934, 0.4331, 0.0, 0.0])  # d_i [m]
 GEAR_RATIO = np.array([62.61, 107.36, 53.69, 76.01, 71.91, 76.73])
 MAX_TORQUE = np.array([97.6, 186.4, 89.4, 24.2, 20.1, 21.3])  # [N m]
 BREAKAWAY_TORQUE = np.array([6.3, 5.5, 2.6, 1.3, 1.0, 1.2])  # [N m]
+
+# Not from the paper: the PUMA 560's usual joint ranges [deg] and joint velocity limits
+# [rad/s], as this project uses them (the servo's trajectory limits, the URDF's joint limits).
+POSITION_MIN_DEG = (-160.0, -225.0, -45.0, -110.0, -100.0, -266.0)
+POSITION_MAX_DEG = (160.0, 45.0, 225.0, 170.0, 100.0, 266.0)
+MAX_VELOCITY = (2.0, 2.0, 2.0, 4.0, 4.0, 4.0)  # [rad/s]
 
 GRAVITY = 9.81  # [m/s^2], along -Z1 (Z1 up, Table A1 / Figure 2)
 
