@@ -1,0 +1,466 @@
+"""
+Recording (puma560_control.record) and reading back (puma560_control.recording).
+
+The round trip: the lockstep loop runs a short motion (0.8 s simulated) while a Recorder on
+the loop's Context records it and an independent "witness" node on the same Context
+subscribes to the same topics. The witness is spun by its own executor only after the loop
+has stopped (nothing publishes once the loop's executor stops spinning), so both sides end
+with the same set of messages. The file is read back with the mcap reader and the ROS 2
+decoder (mcap_ros2): counts equal, every message's fields equal and its bytes equal the
+witness's message serialized. Everything is exact: CDR is lossless.
+"""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rclpy
+import yaml
+from mcap.reader import make_reader
+from mcap.writer import Writer as McapWriter
+from mcap_ros2.decoder import DecoderFactory
+from mcap_ros2.writer import Writer as Ros2Writer
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, String
+from trajectory_msgs.msg import JointTrajectory
+
+from puma560_control import record as R
+from puma560_control.harness import LockstepLoop
+from puma560_control.recording import (
+    format_info,
+    load_run,
+    read_recording,
+    recording_info,
+)
+from puma560_control.ros2msg import message_definition, msg_file
+
+ROOT = Path(__file__).resolve().parent.parent
+LIVE = {  # topic: type, everything the loop publishes during a motion
+    '/joint_states': JointState,
+    '/effort_commands': Float64MultiArray,
+    '/dynamics_terms': Float64MultiArray,
+    '/joint_trajectory': JointTrajectory,
+    '/servo_node/reference': JointState,
+    '/servo_node/error': JointState,
+}
+TYPE_NAMES = {JointState: 'sensor_msgs/msg/JointState',
+              Float64MultiArray: 'std_msgs/msg/Float64MultiArray',
+              JointTrajectory: 'trajectory_msgs/msg/JointTrajectory'}  # fmt: skip
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)  # fmt: skip
+DESCRIPTION = '<robot name="test"/>'
+
+
+def spin(executor, predicate, timeout: float, what: str) -> None:
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        if time.monotonic() > deadline:
+            raise TimeoutError(what)
+        executor.spin_once(timeout_sec=0.02)
+
+
+@pytest.fixture(scope='module')
+def run(tmp_path_factory):
+    """Record the loop; returns the file, the witness's messages and the recorders' stats."""
+    path = tmp_path_factory.mktemp('rec') / 'run.mcap'
+    node_path = path.with_name('on_node.mcap')
+    with LockstepLoop() as loop:
+        # robot_description is latched and published before any recorder exists.
+        desc_pub = loop.client.create_publisher(String, 'robot_description', LATCHED)
+        desc_pub.publish(String(data=DESCRIPTION))
+        witness = Node('witness', context=loop.context)
+        got = {t: [] for t in LIVE}
+        subs = [witness.create_subscription(typ, t, got[t].append,
+                                            QoSProfile(depth=5000,
+                                                       reliability=ReliabilityPolicy.RELIABLE))
+                for t, typ in LIVE.items()]  # fmt: skip
+        rec = R.Recorder(path, context=loop.context)
+        # A second recorder on a node spun by the loop's EventsExecutor (no message info).
+        rec_node = Node('recorder_on_loop', context=loop.context)
+        loop.executor.add_node(rec_node)
+        on_node = R.Recorder(node_path, list(LIVE), node=rec_node)
+        try:
+            rec.start()
+            on_node.start()
+            rec.wait_until_recording([*LIVE, 'robot_description'], timeout=20.0)
+            loop.spin_until(on_node.is_recording, 20.0)
+            deadline = time.monotonic() + 20.0
+            while not all(s.get_publisher_count() >= 1 for s in subs):
+                assert time.monotonic() < deadline, 'witness not matched'
+                time.sleep(0.01)
+            loop.run_until(0.1)
+            assert loop.send_goal([[20, -10, 15, 10, 20, 30]], [0.5], degrees=True) == 'accepted'
+            loop.run_until(0.8)
+            # The loop is stopped: drain the witness, and let the recorder catch up.
+            wex = SingleThreadedExecutor(context=loop.context)
+            wex.add_node(witness)
+
+            # Both sides done: the witness has had nothing new for 0.5 s and the recorder
+            # has as many. (A reliable sample whose first send missed a reader is repaired
+            # at the writer's next heartbeat, so this may take a few seconds.)
+            last = {'counts': None, 'since': time.monotonic()}
+
+            def caught_up():
+                counts = {t: len(got[t]) for t in LIVE}
+                if counts != last['counts']:
+                    last.update(counts=counts, since=time.monotonic())
+                received = {s.topic: s.received for s in rec.stats()}
+                return time.monotonic() - last['since'] > 0.5 and all(
+                    received[t] == counts[t] > 0 for t in LIVE)
+
+            spin(wex, caught_up, 30.0, 'recorder and witness do not agree')
+            stats = {s.topic: s for s in rec.stop()}
+            node_stats = {s.topic: s for s in on_node.stop()}
+            wex.shutdown()
+        finally:
+            rec.close()
+            on_node.close()
+            loop.executor.remove_node(rec_node)
+            rec_node.destroy_node()
+            witness.destroy_node()
+    return {'path': path, 'node_path': node_path, 'got': got, 'stats': stats,
+            'node_stats': node_stats}  # fmt: skip
+
+
+def fields_equal(ros_msg, decoded, where: str) -> None:
+    """Every field of an rclpy message equals the mcap_ros2-decoded one, recursively."""
+    for name in ros_msg.get_fields_and_field_types():
+        a, b = getattr(ros_msg, name), getattr(decoded, name)
+        if hasattr(a, 'get_fields_and_field_types'):
+            fields_equal(a, b, f'{where}.{name}')
+        elif isinstance(a, list | tuple) and a and hasattr(a[0], 'get_fields_and_field_types'):
+            assert len(a) == len(b), f'{where}.{name}'
+            for k, (x, y) in enumerate(zip(a, b, strict=True)):
+                fields_equal(x, y, f'{where}.{name}[{k}]')
+        else:
+            np.testing.assert_array_equal(np.asarray(a), np.asarray(b), err_msg=f'{where}.{name}')
+
+
+def test_counts_equal_the_witness(run):
+    for topic in LIVE:
+        s = run['stats'][topic]
+        assert s.received == s.written == len(run['got'][topic]) > 0, topic
+        assert s.lost == 0, topic  # one reliable publisher each: nothing missed
+    assert run['stats']['/joint_states'].written >= 700  # ~0.7 s at 1 kHz
+
+
+def test_every_message_decodes_to_what_the_witness_received(run):
+    rec = read_recording(run['path'])
+    for topic, typ in LIVE.items():
+        assert rec[topic].type == TYPE_NAMES[typ]
+        got = run['got'][topic]
+        assert len(rec[topic].messages) == len(got)
+        for k, (want, decoded) in enumerate(zip(got, rec[topic].messages, strict=True)):
+            fields_equal(want, decoded, f'{topic}[{k}]')
+        assert np.all(np.diff(rec[topic].log_time_ns) >= 0)
+
+
+def test_bytes_deserialize_to_the_witness_messages(run):
+    """The file holds the CDR as published (raw subscriptions): rclpy's own deserializer
+    gives back the witness's messages. (Bytes are not compared with a re-serialization:
+    rmw leaves CDR alignment padding uninitialised.)"""
+    with open(run['path'], 'rb') as f:
+        reader = make_reader(f)
+        data = {t: [] for t in LIVE}
+        for _, channel, message in reader.iter_messages(topics=list(LIVE)):
+            data[channel.topic].append(message.data)
+    for topic, typ in LIVE.items():
+        assert [deserialize_message(d, typ) for d in data[topic]] == run['got'][topic], topic
+        assert all(d[:4] == b'\x00\x01\x00\x00' for d in data[topic])  # CDR little endian
+
+
+def test_robot_description_published_before_the_recorder(run):
+    rec = read_recording(run['path'], ['robot_description'])
+    assert [m.data for m in rec['/robot_description'].messages] == [DESCRIPTION]
+    offered = yaml.safe_load(rec['/robot_description'].metadata['offered_qos_profiles'])
+    assert offered[0]['durability'] == 'transient_local'
+    assert offered[0]['reliability'] == 'reliable'
+
+
+def test_file_is_in_the_ros2_profile(run):
+    with open(run['path'], 'rb') as f:
+        reader = make_reader(f, validate_crcs=True)
+        header, summary = reader.get_header(), reader.get_summary()
+        metadata = {m.name: m.metadata for m in reader.iter_metadata()}
+    assert header.profile == 'ros2'
+    assert metadata['rosbag2'] == {'ROS_DISTRO': 'jazzy'}
+    topics = {ch.topic: ch for ch in summary.channels.values()}
+    assert set(topics) == {*LIVE, '/robot_description'}  # /diagnostics: never published
+    factory = DecoderFactory()
+    for ch in topics.values():
+        schema = summary.schemas[ch.schema_id]
+        assert ch.message_encoding == 'cdr' and schema.encoding == 'ros2msg'
+        assert schema.data.decode() == message_definition(schema.name)
+        assert schema.data.decode().startswith(msg_file(schema.name).read_text())
+        assert factory.decoder_for('cdr', schema) is not None
+        assert ch.metadata['topic_type_hash'].startswith('RIHS01_')
+        offered = yaml.safe_load(ch.metadata['offered_qos_profiles'])
+        assert isinstance(offered, list) and len(offered) >= 1
+        assert offered[0]['deadline'] == {'sec': 9223372036, 'nsec': 854775807}  # infinite
+        assert set(offered[0]) == {'history', 'depth', 'reliability', 'durability', 'deadline',
+                                   'lifespan', 'liveliness', 'liveliness_lease_duration',
+                                   'avoid_ros_namespace_conventions'}  # fmt: skip
+    assert len(summary.schemas) == 4  # one per type (JointState, Float64MultiArray, ...)
+
+
+def test_joint_state_schema_has_its_dependencies_once():
+    text = message_definition('sensor_msgs/msg/JointState')
+    sep = '\n' + '=' * 80 + '\n'
+    assert text.count(sep + 'MSG: std_msgs/Header\n') == 1
+    assert text.count(sep + 'MSG: builtin_interfaces/Time\n') == 1
+    assert text.index('MSG: std_msgs/Header') < text.index('MSG: builtin_interfaces/Time')
+    with pytest.raises(ValueError, match='no installed'):
+        message_definition('no_such_pkg/msg/Nothing')
+    with pytest.raises(ValueError, match='not a message type'):
+        msg_file('JointState')
+
+
+def test_summary_and_info(run):
+    info = recording_info(run['path'])
+    text = format_info(info)
+    n = run['stats']['/joint_states'].written
+    assert f'Topic: /joint_states | Type: sensor_msgs/msg/JointState | Count: {n} | ' \
+           'Serialization Format: cdr' in text
+    assert info.message_count == sum(s.written for s in run['stats'].values())
+    assert 0.5 < info.duration_s < 60.0
+    summary = R.format_summary(run['path'], list(run['stats'].values()), 1.0)
+    assert '/diagnostics' in summary and '/joint_states' in summary
+
+
+def test_load_run_arrays(run):
+    data = load_run(run['path'])
+    js = data['/joint_states']
+    got = run['got']['/joint_states']
+    assert list(js['names']) == [f'joint_{i}' for i in range(1, 7)]
+    np.testing.assert_array_equal(js['position'], [m.position for m in got])
+    np.testing.assert_array_equal(js['effort'], [m.effort for m in got])
+    np.testing.assert_array_equal(js['stamp'], [m.header.stamp.sec + m.header.stamp.nanosec
+                                                * 1e-9 for m in got])  # fmt: skip
+    assert js['position'].shape == (len(got), 6) and js['log_time'].shape == (len(got),)
+    terms = data['/dynamics_terms']
+    np.testing.assert_array_equal(terms['data'], [m.data for m in run['got']['/dynamics_terms']])
+    assert '/robot_description' not in data and '/joint_trajectory' not in data
+
+
+def test_recorder_on_a_callers_node(run):
+    """On the loop's EventsExecutor: no sequence numbers (lost unknown), and what it has is
+    exactly the witness's first messages (it was not spun after the loop stopped)."""
+    rec = read_recording(run['node_path'])
+    for topic in LIVE:
+        s = run['node_stats'][topic]
+        assert s.lost is None and s.received == s.written > 0
+        got = run['got'][topic]
+        assert len(rec[topic].messages) <= len(got)
+        for k, decoded in enumerate(rec[topic].messages[:50]):
+            fields_equal(got[k], decoded, f'{topic}[{k}]')
+
+
+# -- bad files ---------------------------------------------------------------------------
+
+@pytest.mark.parametrize('keep', [0.5, 0.9, 100, 8])
+def test_truncated_file_is_a_clear_error(run, tmp_path, keep):
+    data = run['path'].read_bytes()
+    n = int(len(data) * keep) if keep < 1 else int(keep)
+    bad = tmp_path / 'truncated.mcap'
+    bad.write_bytes(data[:n])
+    for fn in (read_recording, recording_info, load_run):
+        with pytest.raises(ValueError, match='truncated') as exc:
+            fn(bad)
+        assert str(bad) in str(exc.value)
+
+
+def test_corrupted_chunks_are_a_clear_error(run, tmp_path):
+    with open(run['path'], 'rb') as f:
+        chunks = make_reader(f).get_summary().chunk_indexes
+    data = run['path'].read_bytes()
+    rng = np.random.default_rng(11)
+    for k in range(8):
+        ci = chunks[k % len(chunks)]
+        # Inside the chunk's compressed records (past its 8 + 8 + 8 + 4 + 4 + ... header).
+        pos = int(rng.integers(ci.chunk_start_offset + 64,
+                               ci.chunk_start_offset + ci.chunk_length))  # fmt: skip
+        bad = bytearray(data)
+        bad[pos] ^= 0xFF
+        path = tmp_path / f'corrupt{k}.mcap'
+        path.write_bytes(bytes(bad))
+        with pytest.raises(ValueError, match='corrupted') as exc:
+            read_recording(path)
+        assert str(path) in str(exc.value)
+
+
+def test_not_a_recording(tmp_path):
+    empty = tmp_path / 'empty.mcap'
+    empty.write_bytes(b'')
+    text = tmp_path / 'text.mcap'
+    text.write_text('hello')
+    for path, match in ((empty, 'not an MCAP'), (text, 'not an MCAP'),
+                        (tmp_path / 'missing.mcap', 'cannot open')):  # fmt: skip
+        with pytest.raises(ValueError, match=match):
+            read_recording(path)
+    other = tmp_path / 'other.mcap'
+    with open(other, 'wb') as f:
+        w = McapWriter(f)
+        w.start(profile='', library='test')
+        w.finish()
+    with pytest.raises(ValueError, match='not a ROS 2 recording'):
+        recording_info(other)
+
+
+def test_unknown_topic_is_a_clear_error(run):
+    with pytest.raises(ValueError, match='no topic'):
+        read_recording(run['path'], ['/nothing_here'])
+
+
+def test_load_run_reorders_and_skips_joint_names(tmp_path):
+    path = tmp_path / 'names.mcap'
+    with open(path, 'wb') as f:
+        w = Ros2Writer(f)
+        schema = w.register_msgdef('sensor_msgs/msg/JointState',
+                                   message_definition('sensor_msgs/msg/JointState'))
+        header = {'stamp': {'sec': 1, 'nanosec': 500_000_000}, 'frame_id': ''}
+        msgs = [
+            {'name': ['a', 'b'], 'position': [1.0, 2.0], 'velocity': [3.0, 4.0], 'effort': []},
+            {'name': ['b', 'a'], 'position': [20.0, 10.0], 'velocity': [], 'effort': [6., 5.]},
+            {'name': ['a', 'c'], 'position': [0.0, 0.0], 'velocity': [], 'effort': []},
+        ]
+        for k, m in enumerate(msgs):
+            w.write_message('/js', schema, {'header': header, **m}, log_time=k + 1)
+        w.finish()
+    js = load_run(path)['/js']
+    assert list(js['names']) == ['a', 'b'] and int(js['skipped']) == 1
+    np.testing.assert_array_equal(js['position'], [[1.0, 2.0], [10.0, 20.0]])
+    np.testing.assert_array_equal(js['velocity'], [[3.0, 4.0], [np.nan, np.nan]])
+    np.testing.assert_array_equal(js['effort'], [[np.nan, np.nan], [5.0, 6.0]])
+    np.testing.assert_array_equal(js['stamp'], [1.5, 1.5])
+    np.testing.assert_array_equal(js['log_time'], [1e-9, 2e-9])
+
+
+# -- pure helpers ------------------------------------------------------------------------
+
+def test_sequence_tracker():
+    t = R.SequenceTracker()
+    for s in (5, 6, 7, 9, 10, 14):
+        t.feed(s)
+    assert t.lost == 1 + 3 and t.restarts == 0
+    t.feed(1)  # another publisher: a new run, not a loss
+    t.feed(2)
+    assert t.lost == 4 and t.restarts == 1
+    t.counting = False  # several publishers: their numbers interleave
+    t.feed(10)
+    assert t.lost == 4
+
+
+def test_subscription_qos_follows_the_offers():
+    rel = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+    best = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+    latched = LATCHED
+    q = R.subscription_qos([rel])
+    assert q.reliability == ReliabilityPolicy.RELIABLE and q.depth == R.DEPTH
+    assert q.durability == DurabilityPolicy.VOLATILE
+    assert R.subscription_qos([rel, best]).reliability == ReliabilityPolicy.BEST_EFFORT
+    assert R.subscription_qos([latched]).durability == DurabilityPolicy.TRANSIENT_LOCAL
+    assert R.subscription_qos([latched, rel]).durability == DurabilityPolicy.VOLATILE
+    with pytest.raises(ValueError, match='depth'):
+        R.subscription_qos([rel], depth=0)
+
+
+def test_qos_yaml_is_rosbag2s_format():
+    """A locally made profile: rclpy's unset durations are 0 (the graph reports infinite,
+    9223372036 s 854775807 ns, as in test_file_is_in_the_ros2_profile's files)."""
+    unset = {'sec': 0, 'nsec': 0}
+    assert yaml.safe_load(R.qos_profiles_yaml([LATCHED, LATCHED])) == [{
+        'history': 'keep_last', 'depth': 1, 'reliability': 'reliable',
+        'durability': 'transient_local', 'deadline': unset, 'lifespan': unset,
+        'liveliness': 'system_default', 'liveliness_lease_duration': unset,
+        'avoid_ros_namespace_conventions': False,
+    }] * 2
+    assert R.qos_profiles_yaml([]) == '[]'
+
+
+@pytest.mark.parametrize('kwargs, match', [
+    ({'compression': 'gzip'}, 'compression'),
+    ({'depth': 0}, 'depth'),
+    ({'topics': []}, 'topics'),
+    ({'discovery_period_s': 0.0}, 'discovery_period_s'),
+])  # fmt: skip
+def test_recorder_bad_arguments(tmp_path, kwargs, match):
+    context = rclpy.context.Context()
+    rclpy.init(context=context)
+    try:
+        with pytest.raises(ValueError, match=match):
+            R.Recorder(tmp_path / 'x.mcap', context=context, **kwargs)
+    finally:
+        rclpy.try_shutdown(context=context)
+
+
+# -- command line ------------------------------------------------------------------------
+
+def cli(*args, **kw):
+    return subprocess.run([sys.executable, '-m', 'puma560_control.record', *args],
+                          capture_output=True, text=True, timeout=120, cwd=ROOT, **kw)
+
+
+def test_cli_info(run, tmp_path):
+    r = cli('info', str(run['path']))
+    assert r.returncode == 0, r.stderr
+    assert 'Topic: /servo_node/error | Type: sensor_msgs/msg/JointState' in r.stdout
+    bad = tmp_path / 'bad.mcap'
+    bad.write_bytes(run['path'].read_bytes()[:1000])
+    r = cli('info', str(bad))
+    assert r.returncode == 2 and 'truncated' in r.stderr and 'Traceback' not in r.stderr
+
+
+def test_cli_bad_arguments(tmp_path):
+    r = cli('--out', str(tmp_path / 'no' / 'dir' / 'x.mcap'))
+    assert r.returncode == 2 and 'no directory' in r.stderr and 'Traceback' not in r.stderr
+    r = cli('--out', str(tmp_path / 'x.mcap'), '--duration', '-1')
+    assert r.returncode == 2 and '--duration' in r.stderr
+
+
+@pytest.mark.parametrize('stop', ['duration', 'SIGINT', 'SIGTERM'])
+def test_cli_records_and_exits_0(tmp_path, stop):
+    """A latched String published here is recorded by the recorder process; it exits 0 at
+    --duration or on a signal, with a summary and a closed, readable file."""
+    out = tmp_path / f'{stop}.mcap'
+    context = rclpy.context.Context()
+    rclpy.init(context=context)
+    node = Node('cli_test_publisher', context=context)
+    proc = None
+    try:
+        pub = node.create_publisher(String, 'robot_description', LATCHED)
+        pub.publish(String(data=DESCRIPTION))
+        args = ['--out', str(out), '--topics', 'robot_description', 'joint_states']
+        if stop == 'duration':
+            args += ['--duration', '3']
+        proc = subprocess.Popen([sys.executable, '-m', 'puma560_control.record', *args],
+                                cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                text=True, start_new_session=True)  # fmt: skip
+        deadline = time.monotonic() + 60.0
+        while pub.get_subscription_count() < 1:  # the recorder subscribed
+            assert time.monotonic() < deadline and proc.poll() is None, 'recorder not up'
+            time.sleep(0.05)
+        if stop != 'duration':
+            time.sleep(0.5)  # let it take the latched message
+            proc.send_signal(getattr(signal, stop))
+        stdout, stderr = proc.communicate(timeout=60)
+        assert proc.returncode == 0, stderr
+        assert 'Traceback' not in stderr
+        assert '/robot_description' in stdout and 'std_msgs/msg/String' in stdout
+        rec = read_recording(out)
+        assert [m.data for m in rec['/robot_description'].messages] == [DESCRIPTION]
+    finally:
+        if proc is not None and proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+
