@@ -69,7 +69,8 @@ from .parameters import (
     Parameters,
 )
 
-__all__ = ['urdf_xml', 'JOINT_NAMES', 'LINK_NAMES', 'GEOMETRY', 'Primitive', 'FLANGE_Z', 'main']
+__all__ = ['urdf_xml', 'JOINT_NAMES', 'LINK_NAMES', 'GEOMETRY', 'MATERIALS', 'Primitive',
+           'FLANGE_Z', 'main']
 
 JOINT_NAMES = tuple(f'joint_{i}' for i in range(1, 7))
 LINK_NAMES = ('base_link',) + tuple(f'link_{i}' for i in range(1, 7))
@@ -127,7 +128,7 @@ GEOMETRY: tuple[tuple[Primitive, ...], ...] = (
     ),
 )  # fmt: skip
 
-_MATERIALS = {
+MATERIALS = {  # name: RGBA in 0..1
     'puma_grey': (0.82, 0.80, 0.74, 1.0),
     'puma_dark': (0.30, 0.30, 0.32, 1.0),
     'puma_flange': (0.85, 0.35, 0.10, 1.0),
@@ -219,7 +220,7 @@ def urdf_xml(params: Parameters = MEASURED, *, joint_names: Sequence[str] = JOIN
 
     robot = ET.Element('robot', {'name': name, 'xmlns:drake': 'http://drake.mit.edu'})
     robot.append(ET.Comment(_header(params, note)))
-    for mat, rgba in _MATERIALS.items():
+    for mat, rgba in MATERIALS.items():
         ET.SubElement(ET.SubElement(robot, 'material', name=mat), 'color', rgba=_vec(rgba))
 
     lower = np.deg2rad(POSITION_MIN_DEG)
