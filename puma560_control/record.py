@@ -58,6 +58,7 @@ import rclpy
 from mcap.writer import CompressionType, Writer
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
@@ -86,6 +87,8 @@ ROS_DISTRO = 'jazzy'  # of the ros-jazzy-* wheels, when ROS_DISTRO is not set
 _COMPRESSION = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4,
                 'none': CompressionType.NONE}  # fmt: skip
 _LIBRARY = 'puma560_control.record'
+_DRAIN_MAX = 256  # messages taken per callback of an own SingleThreadedExecutor
+_BATCH_S = 0.005  # [s] its pause between spins, so that messages arrive in batches
 
 
 # -- pure helpers ------------------------------------------------------------------------
@@ -245,7 +248,8 @@ class Recorder:
     def __init__(self, path: str | os.PathLike, topics: Iterable[str] = DEFAULT_TOPICS, *,
                  node: Node | None = None, context: Context | None = None,
                  node_name: str = 'recorder', compression: str = 'zstd', depth: int = DEPTH,
-                 discovery_period_s: float = 0.1, message_info: bool | None = None):  # fmt: skip
+                 discovery_period_s: float = 0.1, message_info: bool | None = None,
+                 executor: str = 'single'):  # fmt: skip
         if node is not None and context is not None:
             raise ValueError('give a node or a context, not both')
         if compression not in _COMPRESSION:
@@ -253,6 +257,10 @@ class Recorder:
                              f'got {compression!r}')  # fmt: skip
         if not isinstance(depth, int) or depth < 1:
             raise ValueError(f'depth must be an int >= 1, got {depth!r}')
+        if executor not in ('single', 'events'):
+            raise ValueError(f"executor must be 'single' or 'events', got {executor!r}")
+        if executor == 'events' and message_info:
+            raise ValueError("executor='events' cannot pass message info to callbacks")
         if not discovery_period_s > 0:
             raise ValueError(f'discovery_period_s must be > 0, got {discovery_period_s!r}')
         names = [topics] if isinstance(topics, str) else list(topics)
@@ -274,7 +282,9 @@ class Recorder:
         self._compression = _COMPRESSION[compression]
         self._depth = depth
         self._period = float(discovery_period_s)
-        self._info = self._own if message_info is None else bool(message_info)
+        self._executor_kind = executor
+        own_single = self._own and executor == 'single'
+        self._info = own_single if message_info is None else bool(message_info)
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
         self._lock = threading.Lock()  # the mcap Writer: discovery and writer threads
         self._writer: Writer | None = None
@@ -308,7 +318,8 @@ class Recorder:
         self._discover()
         self._timer = self.node.create_timer(self._period, self._discover)
         if self._own:
-            self._executor = SingleThreadedExecutor(context=self.node.context)
+            kind = SingleThreadedExecutor if self._executor_kind == 'single' else EventsExecutor
+            self._executor = kind(context=self.node.context)
             self._executor.add_node(self.node)
             spin = threading.Thread(target=self._spin_loop, name='recorder-spin', daemon=True)
             spin.start()
@@ -416,8 +427,11 @@ class Recorder:
     # -- threads ---------------------------------------------------------------------
     def _spin_loop(self) -> None:
         try:
+            pause = _BATCH_S if self._executor_kind == 'single' else 0.0
             while not self._spin_stop.is_set():
                 self._executor.spin_once(timeout_sec=0.05)
+                if pause:
+                    time.sleep(pause)
         except Exception as exc:  # report it; stop() still closes the file
             self.errors.append(f'spinning: {type(exc).__name__}: {exc}')
 
@@ -496,15 +510,30 @@ class Recorder:
         if self._info:
             tracker = t.tracker
 
-            def on_message(data: bytes, info: dict) -> None:
-                if self._stopped:
-                    return
+            def one(data: bytes, info: dict) -> None:
                 stats.received += 1
                 seq = info.get('publication_sequence_number')
                 if seq is not None:
                     tracker.feed(seq)
                 recv = info.get('received_timestamp') or time.time_ns()
                 put((t, recv, info.get('source_timestamp') or recv, seq or 0, data))
+
+            drain = self._own and self._executor_kind == 'single'
+
+            def on_message(data: bytes, info: dict) -> None:
+                if self._stopped:
+                    return
+                one(data, info)
+                if drain:
+                    # The executor's path costs ~0.1 ms per message: take what else is
+                    # queued on this topic here (the spin thread lets a few pile up).
+                    handle = t.sub.handle
+                    with handle:
+                        for _ in range(_DRAIN_MAX):
+                            taken = handle.take_message(msg_class, True)
+                            if taken is None:
+                                break
+                            one(*taken)
         else:
             def on_message(data: bytes) -> None:
                 if self._stopped:
@@ -544,6 +573,10 @@ def _record_main(argv: Sequence[str], rcl_args: Sequence[str]) -> int:
     ap.add_argument('--topics', nargs='+', default=list(DEFAULT_TOPICS),
                     help=f'topics to record (default: {" ".join(DEFAULT_TOPICS)})')
     ap.add_argument('--compression', choices=sorted(_COMPRESSION), default='zstd')
+    ap.add_argument('--executor', choices=('single', 'events'), default='single',
+                    help="'single' (default): sequence numbers, so lost messages are "
+                         "detected; 'events': rclpy's EventsExecutor, cheaper, no sequence "
+                         'numbers')
     args = ap.parse_args(argv)
     if args.duration is not None and not args.duration > 0:
         ap.error(f'--duration must be > 0, got {args.duration}')
@@ -558,7 +591,8 @@ def _record_main(argv: Sequence[str], rcl_args: Sequence[str]) -> int:
                signal_handler_options=SignalHandlerOptions.NO)  # fmt: skip
     rec = None
     try:
-        rec = Recorder(args.out, args.topics, context=context, compression=args.compression)
+        rec = Recorder(args.out, args.topics, context=context, compression=args.compression,
+                       executor=args.executor)  # fmt: skip
         rec.start()
         deadline = None if args.duration is None else time.monotonic() + args.duration
         while not stop.is_set() and not rec.errors:
