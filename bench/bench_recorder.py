@@ -21,6 +21,8 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
+
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
@@ -56,6 +58,17 @@ def stop(procs, grace=8.0):
             os.killpg(p.pid, signal.SIGKILL)
             p.wait()
     return [p.returncode for p in procs]
+
+
+def sequence_gaps(path: Path) -> dict[str, int]:
+    """Per topic, messages missing between the recorded publication sequence numbers."""
+    from mcap.reader import make_reader
+
+    seqs: dict[str, list[int]] = {}
+    with open(path, 'rb') as f:
+        for _, channel, message in make_reader(f).iter_messages(log_time_order=False):
+            seqs.setdefault(channel.topic, []).append(message.sequence)
+    return {t: int(np.clip(np.diff(s) - 1, 0, None).sum()) for t, s in seqs.items()}
 
 
 def one_run(with_recorder: bool, window: float, tmp: Path, k: int) -> dict:
@@ -136,9 +149,11 @@ def main() -> int:
                 from puma560_control.recording import recording_info
                 info = recording_info(tmp / f'run{k}.mcap')
                 counts = {t: c for t, _, c, _ in info.topics}
+                gaps = sequence_gaps(tmp / f'run{k}.mcap')
                 extra = (f', recorder CPU {r["recorder_cpu"]:.0f} % of a core, recorded '
                          f'{info.message_count} messages in {info.duration_s:.1f} s '
-                         f'(/servo_node/error {counts.get("/servo_node/error", 0)})')
+                         f'(/servo_node/error {counts.get("/servo_node/error", 0)}), '
+                         f'sequence gaps {sum(gaps.values())} {gaps}')
             print(f'run {k}: recorder {"on " if r["recorder"] else "off"}: servo '
                   f'{r["servo_hz"]:.1f} Hz{extra}; exit codes {r["exit"]}', flush=True)
         for on in (False, True):

@@ -161,7 +161,10 @@ def test_every_message_decodes_to_what_the_witness_received(run):
         assert len(rec[topic].messages) == len(got)
         for k, (want, decoded) in enumerate(zip(got, rec[topic].messages, strict=True)):
             fields_equal(want, decoded, f'{topic}[{k}]')
-        assert np.all(np.diff(rec[topic].log_time_ns) >= 0)
+        # Source timestamp before reception (one machine, one clock); one publisher each,
+        # so its sequence numbers run without a gap.
+        assert np.all(rec[topic].publish_time_ns <= rec[topic].log_time_ns)
+        assert np.all(np.diff(rec[topic].sequence) == 1)
 
 
 def test_bytes_deserialize_to_the_witness_messages(run):
@@ -391,6 +394,8 @@ def test_qos_yaml_is_rosbag2s_format():
     ({'depth': 0}, 'depth'),
     ({'topics': []}, 'topics'),
     ({'discovery_period_s': 0.0}, 'discovery_period_s'),
+    ({'executor': 'multi'}, 'executor'),
+    ({'executor': 'events', 'message_info': True}, 'message info'),
 ])  # fmt: skip
 def test_recorder_bad_arguments(tmp_path, kwargs, match):
     context = rclpy.context.Context()
