@@ -26,10 +26,14 @@ above reads zstd, lz4 and none) and CRC-checked.
 Topics. Names are resolved in the recorder node's namespace. A discovery timer looks the
 wanted topics up in the graph; a topic is subscribed once it has a publisher, with the
 type the publisher announces (so a topic listed but not yet published is picked up when it
-appears). QoS follows rosbag2's rule: reliable if every publisher is, else best effort;
-transient local if every publisher is (robot_description: its latched message is
-recorded even if it was published before the recorder started), else volatile; keep last
-``depth`` (1000: a second of a 1 kHz stream may wait in the queue without loss).
+appears). A topic whose type is given in advance (``types``; the CLI does it for
+``joint_trajectory``, :data:`DEFAULT_TYPES`) is subscribed at once, reliable and volatile,
+so that a goal from a short-lived publisher such as send_goal is not missed while the graph
+is being read (a best-effort publisher would not match it). Otherwise QoS follows
+rosbag2's rule: reliable if every publisher is, else best effort; transient local if every
+publisher is (robot_description: its latched message is recorded even if it was published
+before the recorder started), else volatile; keep last ``depth`` (1000: a second of a
+1 kHz stream may wait in the queue without loss).
 
 Counting. Per topic: received (callbacks), written (to the file) and, where the topic has
 a single reliable publisher, messages lost before the recorder (gaps in the publication
@@ -65,10 +69,11 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
 from .recording import MESSAGE_ENCODING, PROFILE, SCHEMA_ENCODING, format_info, recording_info
-from .ros2msg import message_definition
+from .ros2msg import message_definition, type_hash
 
 __all__ = [
     'DEFAULT_TOPICS',
+    'DEFAULT_TYPES',
     'Recorder',
     'TopicStats',
     'SequenceTracker',
@@ -81,6 +86,9 @@ __all__ = [
 DEFAULT_TOPICS = ('joint_states', 'effort_commands', 'dynamics_terms', 'joint_trajectory',
                   '/servo_node/reference', '/servo_node/error', 'robot_description',
                   '/diagnostics')  # fmt: skip
+# Types known in advance: subscribed at start, without waiting for a publisher, so that a
+# goal sent by a short-lived publisher (send_goal) is not missed while the graph is read.
+DEFAULT_TYPES = {'joint_trajectory': 'trajectory_msgs/msg/JointTrajectory'}
 DEPTH = 1000
 CHUNK_SIZE = 1024 * 1024  # [bytes] per MCAP chunk
 ROS_DISTRO = 'jazzy'  # of the ros-jazzy-* wheels, when ROS_DISTRO is not set
@@ -238,7 +246,10 @@ class Recorder:
     thread between :meth:`start` and :meth:`stop`. compression: 'zstd', 'lz4' or 'none';
     depth: the subscriptions' queue depth; discovery_period_s [s]: how often the graph is
     looked at; message_info: pass rmw's message info to the callbacks (sequence numbers,
-    source timestamps); default True with an own node, False on a caller's node.
+    source timestamps); default True with an own node, False on a caller's node;
+    executor: the own node's, 'single' (SingleThreadedExecutor: message info, spun in
+    5 ms batches) or 'events' (EventsExecutor, no message info); types: {topic: type} of
+    topics to subscribe at once (module docstring).
 
     :meth:`stop` (also on ``with`` exit) unsubscribes, writes what was queued, closes the
     file and returns the per-topic :class:`TopicStats`; it is safe to call twice. Bad
@@ -249,7 +260,7 @@ class Recorder:
                  node: Node | None = None, context: Context | None = None,
                  node_name: str = 'recorder', compression: str = 'zstd', depth: int = DEPTH,
                  discovery_period_s: float = 0.1, message_info: bool | None = None,
-                 executor: str = 'single'):  # fmt: skip
+                 executor: str = 'single', types: dict[str, str] | None = None):  # fmt: skip
         if node is not None and context is not None:
             raise ValueError('give a node or a context, not both')
         if compression not in _COMPRESSION:
@@ -275,6 +286,12 @@ class Recorder:
             for t in names:
                 full = self.node.resolve_topic_name(t)
                 self._topics.setdefault(full, _Topic(full))
+            self._types: dict[str, str] = {}
+            for t, type_name in (types or {}).items():
+                full = self.node.resolve_topic_name(t)
+                if full not in self._topics:
+                    raise ValueError(f'types: {t} is not one of the recorded topics')
+                self._types[full] = type_name
         except Exception:
             if self._own:
                 self.node.destroy_node()
@@ -300,13 +317,13 @@ class Recorder:
     # -- life cycle ------------------------------------------------------------------
     def start(self) -> None:
         """Open the file and begin recording (subscribes to the topics already there)."""
-        if self._started:
-            raise RuntimeError('Recorder.start() was called already')
-        self._started = True
+        if self._started or self._stopped:
+            raise RuntimeError('Recorder.start() was called already (or after close())')
         try:
             self._file = open(self.path, 'wb')  # noqa: SIM115 (closed in stop())
         except OSError as exc:
             raise ValueError(f'cannot write {self.path}: {exc.strerror or exc}') from exc
+        self._started = True
         self._writer = Writer(self._file, chunk_size=CHUNK_SIZE, compression=self._compression)
         self._writer.start(profile=PROFILE, library=_LIBRARY)
         self._writer.add_metadata('rosbag2',
@@ -468,18 +485,21 @@ class Recorder:
             if t.sub is not None:
                 t.tracker.counting = self.node.count_publishers(name) == 1
                 continue
+            if name in self._types:  # known type: subscribe now, reliable and volatile
+                self._subscribe(t, self._types[name],
+                                self.node.get_publishers_info_by_topic(name))  # fmt: skip
+                continue
             if graph is None:
                 graph = dict(self.node.get_topic_names_and_types())
             if name not in graph:
                 continue
             offers = self.node.get_publishers_info_by_topic(name)
             if offers:
-                self._subscribe(t, offers)
+                self._subscribe(t, sorted({o.topic_type for o in offers})[0], offers)
 
-    def _subscribe(self, t: _Topic, offers) -> None:
+    def _subscribe(self, t: _Topic, type_name: str, offers) -> None:
         name = t.stats.topic
-        types = sorted({o.topic_type for o in offers})
-        type_name = types[0]
+        types = sorted({o.topic_type for o in offers} | {type_name})
         try:
             msg_class = _message_class(type_name)
             definition = message_definition(type_name)
@@ -493,7 +513,8 @@ class Recorder:
             self.node.get_logger().warn(f'{name}: {t.stats.note}')
         same = [o for o in offers if o.topic_type == type_name]
         metadata = {'offered_qos_profiles': qos_profiles_yaml([o.qos_profile for o in same]),
-                    'topic_type_hash': str(same[0].topic_type_hash)}
+                    'topic_type_hash': str(same[0].topic_type_hash) if same
+                    else type_hash(type_name)}  # fmt: skip
         with self._lock:
             schema = self._schemas.get(type_name)
             if schema is None:
@@ -501,9 +522,12 @@ class Recorder:
                                                       definition.encode())  # fmt: skip
                 self._schemas[type_name] = schema
             t.channel = self._writer.register_channel(name, MESSAGE_ENCODING, schema, metadata)
-        qos = subscription_qos([o.qos_profile for o in same], self._depth)
+        # No offer yet (a declared type): reliable and volatile, which every reliable
+        # publisher matches.
+        qos = subscription_qos([o.qos_profile for o in same] or [QoSProfile(depth=1)],
+                               self._depth)  # fmt: skip
         t.reliable = qos.reliability == ReliabilityPolicy.RELIABLE
-        t.tracker.counting = len(offers) == 1
+        t.tracker.counting = len(offers) <= 1
         t.stats.type = type_name
         put = self._queue.put
         stats = t.stats
@@ -591,8 +615,10 @@ def _record_main(argv: Sequence[str], rcl_args: Sequence[str]) -> int:
                signal_handler_options=SignalHandlerOptions.NO)  # fmt: skip
     rec = None
     try:
+        types = {t: DEFAULT_TYPES[t.lstrip('/')] for t in args.topics
+                 if t.lstrip('/') in DEFAULT_TYPES}  # fmt: skip
         rec = Recorder(args.out, args.topics, context=context, compression=args.compression,
-                       executor=args.executor)  # fmt: skip
+                       executor=args.executor, types=types)  # fmt: skip
         rec.start()
         deadline = None if args.duration is None else time.monotonic() + args.duration
         while not stop.is_set() and not rec.errors:

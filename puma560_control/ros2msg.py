@@ -12,13 +12,14 @@ is not installed raises ValueError. Pure Python; no rclpy.
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import sys
 from functools import cache
 from pathlib import Path
 
-__all__ = ['message_definition', 'msg_file', 'DELIMITER']
+__all__ = ['message_definition', 'msg_file', 'type_hash', 'DELIMITER']
 
 DELIMITER = '=' * 80 + '\n'
 # Field types of .msg that are not messages (rosidl's primitive types).
@@ -85,3 +86,18 @@ def message_definition(type_name: str) -> str:
         return out
 
     return text_of(type_name)
+
+
+@cache
+def type_hash(type_name: str) -> str:
+    """
+    The type's RIHS01 hash (what the graph reports as topic_type_hash), from the type
+    description ``<Type>.json`` installed beside the .msg file; '' if there is none.
+    """
+    path = msg_file(type_name).with_suffix('.json')
+    try:
+        hashes = json.loads(path.read_text())['type_hashes']
+    except (OSError, ValueError, KeyError):
+        return ''
+    full = type_name if type_name.count('/') == 2 else type_name.replace('/', '/msg/', 1)
+    return next((h['hash_string'] for h in hashes if h.get('type_name') == full), '')

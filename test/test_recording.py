@@ -41,7 +41,7 @@ from puma560_control.recording import (
     read_recording,
     recording_info,
 )
-from puma560_control.ros2msg import message_definition, msg_file
+from puma560_control.ros2msg import message_definition, msg_file, type_hash
 
 ROOT = Path(__file__).resolve().parent.parent
 LIVE = {  # topic: type, everything the loop publishes during a motion
@@ -469,3 +469,55 @@ def test_cli_records_and_exits_0(tmp_path, stop):
         node.destroy_node()
         rclpy.try_shutdown(context=context)
 
+
+
+def test_recorder_unwritable_file_and_close_without_start(tmp_path):
+    context = rclpy.context.Context()
+    rclpy.init(context=context)
+    try:
+        rec = R.Recorder(tmp_path / 'no' / 'dir' / 'x.mcap', context=context)
+        with pytest.raises(ValueError, match='cannot write'):
+            rec.start()
+        rec.close()  # releases its node; nothing was opened
+        assert rec.stop() == rec.stats() and all(s.written == 0 for s in rec.stats())
+    finally:
+        rclpy.try_shutdown(context=context)
+
+
+def test_declared_type_is_subscribed_before_any_publisher(run, tmp_path):
+    """types={topic: type}: subscribed at start, so the first message of a publisher that
+    appears later is recorded; the type hash then comes from the installed description."""
+    path = tmp_path / 'declared.mcap'
+    context = rclpy.context.Context()
+    rclpy.init(context=context)
+    node = Node('late_publisher', context=context)
+    try:
+        with R.Recorder(path, ['joint_trajectory'], context=context,
+                        types=dict(R.DEFAULT_TYPES)) as rec:  # fmt: skip
+            rec.start()
+            assert rec.stats()[0].type == 'trajectory_msgs/msg/JointTrajectory'
+            pub = node.create_publisher(JointTrajectory, 'joint_trajectory', 10)
+            deadline = time.monotonic() + 20.0
+            while pub.get_subscription_count() < 1:
+                assert time.monotonic() < deadline
+                time.sleep(0.01)
+            pub.publish(JointTrajectory(joint_names=['a']))
+            while rec.stats()[0].received < 1:
+                assert time.monotonic() < deadline
+                time.sleep(0.01)
+        rec_file = read_recording(path)['/joint_trajectory']
+        assert [list(m.joint_names) for m in rec_file.messages] == [['a']]
+        want = read_recording(run['path'], ['joint_trajectory'])['/joint_trajectory']
+        assert rec_file.metadata['topic_type_hash'] == want.metadata['topic_type_hash'] \
+            == type_hash('trajectory_msgs/msg/JointTrajectory') != ''
+        assert rec_file.metadata['offered_qos_profiles'] == '[]'  # no publisher at start
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+    with pytest.raises(ValueError, match='types'):
+        context = rclpy.context.Context()
+        rclpy.init(context=context)
+        try:
+            R.Recorder(path, ['joint_states'], context=context, types=dict(R.DEFAULT_TYPES))
+        finally:
+            rclpy.try_shutdown(context=context)
