@@ -185,7 +185,8 @@ class ArmSim(Node):
         self.decimated_pub = (self.create_publisher(JointState, JOINT_STATES_DECIMATED,
                                                     STREAM_PUB_QOS)
                               if self.decimation else None)  # fmt: skip
-        self.diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
+        self.diag_pub = (self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
+                         if p['diagnostics_period_s'] > 0 else None)  # fmt: skip
         reliability = (ReliabilityPolicy.RELIABLE if p['command_qos'] == 'reliable'
                        else ReliabilityPolicy.BEST_EFFORT)  # fmt: skip
         self.command_sub = self.create_subscription(

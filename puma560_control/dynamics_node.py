@@ -114,7 +114,8 @@ class DynamicsNode(Node):
         self._last_stamp: float | None = None
         self._slow_run, self._slow_warned = 0, False
         self.pub = self.create_publisher(Float64MultiArray, DYNAMICS_TERMS, STREAM_PUB_QOS)
-        self.diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
+        self.diag_pub = (self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
+                         if p['diagnostics_period_s'] > 0 else None)  # fmt: skip
         self.by_state = p['trigger'] == 'joint_state'
         self.state_sub = self.create_subscription(JointState, JOINT_STATES_DECIMATED,
                                                   self._on_state, stream_qos(p['state_qos']),

@@ -217,7 +217,8 @@ class ServoNode(Node):
         self.cmd_pub = self.create_publisher(Float64MultiArray, EFFORT_COMMANDS, STREAM_PUB_QOS)
         self.ref_pub = self.create_publisher(JointState, SERVO_REFERENCE, STREAM_PUB_QOS)
         self.err_pub = self.create_publisher(JointState, SERVO_ERROR, STREAM_PUB_QOS)
-        self.diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
+        self.diag_pub = (self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
+                         if p['diagnostics_period_s'] > 0 else None)  # fmt: skip
         qos = stream_qos(p['state_qos'])
         self.state_sub = self.create_subscription(JointState, JOINT_STATES, self._on_state, qos,
                                                   raw=True)  # fmt: skip

@@ -234,7 +234,9 @@ def test_summary_and_info(run):
     assert f'Topic: /joint_states | Type: sensor_msgs/msg/JointState | Count: {n} | ' \
            'Serialization Format: cdr' in text
     assert info.message_count == sum(s.written for s in run['stats'].values())
-    assert 0.5 < info.duration_s < 60.0
+    times = [t for topic in read_recording(run['path']).values() for t in topic.log_time_ns]
+    assert times and info.duration_s == pytest.approx((max(times) - min(times)) * 1e-9,
+                                                      abs=1e-9)  # fmt: skip
     summary = R.format_summary(run['path'], list(run['stats'].values()), 1.0)
     assert '/diagnostics' in summary and '/joint_states' in summary
 
