@@ -12,7 +12,7 @@ MultiArrayDimension per block with its ``label``, ``size`` = number of values an
     q            6  configuration [rad]
     J           36  geometric Jacobian of the tool frame, row-major; rows v [m/rad], omega [1]
     Jbar        36  A^-1 J^T Lambda_delta, row-major (J^-1 when damping = 0) [rad/m; 1]
-    Lambda      36  Lambda_delta = (J A^-1 J^T + damping diag)^-1, row-major [kg, kg m, kg m^2]
+    Lambda      36  Lambda_delta = (J A^-1 J^T + damping N)^-1, row-major [kg, kg m, kg m^2]
     D           90  6 x 15, row-major: Jd qd = D [qd qd] + E [qd^2], columns in eq. 1's order
     E           36  6 x 6, row-major
     measures     3  singularity measures: wrist |sin q5|, elbow |cos(q3 + psi)|, shoulder |r| [m]

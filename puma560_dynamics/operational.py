@@ -21,15 +21,19 @@ Jd qd) + b + g (tested), so J^T (mu + p) = b + g - J^T Lambda Jd qd.
 
 Singularity-robust Lambda. Lambda^-1 = J A^-1 J^T loses rank at a singularity; Lambda
 grows as 1/sigma^2 along the lost direction and J^T Lambda as 1/sigma. The robust variant
-damps the inverse relative to its own diagonal (Marquardt's scaling: each task axis is damped
-in proportion to its own inverse inertia, so the damping is unit-consistent and delta is
-dimensionless):
+damps the inverse relative to its own size, block by block:
 
-    Lambda_delta = (Lambda^-1 + delta^2 diag(Lambda^-1))^-1
+    Lambda_delta = (Lambda^-1 + delta^2 N)^-1,   N = diag(n_v, n_v, n_v, n_w, n_w, n_w)
+    n_v = trace(J_v A^-1 J_v^T) / 3 [1/kg],   n_w = trace(J_w A^-1 J_w^T) / 3 [1/(kg m^2)]
 
-bounded by diag(Lambda^-1)^-1 / delta^2, with J^T Lambda_delta bounded for any J. The
-schedule: with the three measures m_i (wrist |sin q5|, elbow |cos(q3 + psi)|, shoulder |r|)
-and their onset thresholds o_i (:data:`DAMPING_ONSET`), the level l = min_i m_i / o_i and
+(J_v, J_w the linear and angular rows): the mean inverse inertia of the position and of the
+orientation axes. So the damping is unit-consistent, delta is dimensionless, N does not
+depend on how base_link is turned, and N > 0 always (a diagonal damping such as
+diag(Lambda^-1) would fail at the zero pose, where no joint turns the tool about x0 and that
+diagonal element is 0). Lambda_delta <= N^-1 / delta^2, so J^T Lambda_delta is bounded for
+any J. The schedule: with the three measures m_i (wrist |sin q5|, elbow |cos(q3 + psi)|,
+shoulder |r|) and their onset thresholds o_i (:data:`DAMPING_ONSET`), the level
+l = min_i m_i / o_i and
 
     delta^2 = max_damping^2 (1 - l^2)   for l < 1,   0 otherwise
 
@@ -78,6 +82,7 @@ __all__ = [
     'damping_schedule',
     'lambda_inverse',
     'lambda_matrix',
+    'damping_weights',
     'robust_lambda',
     'task_terms',
     'mu_p',
@@ -101,8 +106,8 @@ class SingularityThresholds(NamedTuple):
 # path near a singularity is tracked with some damping and one that is refused would need it.
 REJECT_THRESHOLDS = SingularityThresholds(math.sin(math.radians(5.0)), 0.1, 0.05)
 DAMPING_ONSET = SingularityThresholds(math.sin(math.radians(10.0)), 0.2, 0.10)
-# delta at the singularity itself: Lambda_delta <= diag(Lambda^-1)^-1 / delta^2 = 100 x the
-# "own" inertia of each task axis.
+# delta at the singularity itself: Lambda_delta <= N^-1 / delta^2, 100 x the mean inertia of
+# the position (orientation) axes.
 MAX_DAMPING = 0.1
 
 
@@ -113,8 +118,9 @@ class TaskTerms:
 
     q (6,) [rad]; J (6, 6) geometric Jacobian [m/rad; 1]; Jbar (6, 6) = A^-1 J^T Lambda_delta,
     the dynamically consistent inverse (= J^-1 when delta = 0) [rad/m; 1]; Lambda (6, 6)
-    Lambda_delta [kg, kg m, kg m^2]; D (6, 15), E (6, 6): Jd qd = D [qd qd] + E [qd^2];
-    measures (3,) wrist, elbow, shoulder; damping: delta^2 [-] used in Lambda.
+    Lambda_delta [kg, kg m, kg m^2] (:func:`robust_lambda`); D (6, 15), E (6, 6):
+    Jd qd = D [qd qd] + E [qd^2]; measures (3,) wrist, elbow, shoulder; damping: delta^2 [-]
+    used in Lambda.
     """
 
     q: np.ndarray
@@ -184,6 +190,16 @@ def lambda_matrix(A, J, max_condition: float = 1e10) -> np.ndarray:
     return 0.5 * (Lam + Lam.T)
 
 
+def damping_weights(Lambda_inv) -> np.ndarray:
+    """The diagonal of N (6,) (module docstring) for Lambda^-1 = J A^-1 J^T (6, 6):
+    (n_v, n_v, n_v, n_w, n_w, n_w), n_v [1/kg] and n_w [1/(kg m^2)] the mean diagonal of the
+    position and orientation blocks."""
+    Li = _mat(Lambda_inv, (6, 6), 'Lambda_inv')
+    nv = float(np.trace(Li[:3, :3])) / 3.0
+    nw = float(np.trace(Li[3:, 3:])) / 3.0
+    return np.array([nv, nv, nv, nw, nw, nw])
+
+
 def robust_lambda(A, J, damping: float) -> tuple[np.ndarray, np.ndarray]:
     """
     (Lambda_delta (6, 6), Jbar (6, 6)) with delta^2 = ``damping`` >= 0 (module docstring) and
@@ -200,7 +216,8 @@ def robust_lambda(A, J, damping: float) -> tuple[np.ndarray, np.ndarray]:
         raise ValueError('A is not positive definite') from None
     M = np.linalg.solve(L, J.T)
     Li = M.T @ M
-    Li[np.diag_indices(6)] *= 1.0 + damping
+    if damping > 0.0:
+        Li[np.diag_indices(6)] += damping * damping_weights(Li)
     try:
         Lc = np.linalg.cholesky(Li)
     except np.linalg.LinAlgError:
