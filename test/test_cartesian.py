@@ -363,7 +363,7 @@ def test_rejected_goals_change_nothing():
     # a joint goal whose waypoint velocity carries joint 5 past its limit
     q_end = Q0.copy()
     q_end[4] = math.radians(99.0)
-    bad = validate_goal(NAMES, [TrajectoryPoint(list(q_end), [0.0] * 4 + [3.9, 0.0], [], 1.0)],
+    bad = validate_goal(NAMES, [TrajectoryPoint(list(q_end), [0.0] * 4 + [-3.9, 0.0], [], 1.0)],
                         NAMES, PUMA560_LIMITS)  # fmt: skip
     with pytest.raises(GoalRejected, match='joint 5'):
         c.send_joint_goal(bad, 0.5)
