@@ -54,11 +54,10 @@ import ruckig
 
 from puma560_dynamics.operational import REJECT_THRESHOLDS, SingularityThresholds
 from puma560_dynamics.rotations import (
-    angular_rates_k,
     log_so3,
     matrix_from_quat,
+    path_state_into,
     quat_from_matrix,
-    quat_multiply_k,
 )
 from puma560_dynamics.tool_kinematics import Branch, ToolKinematics
 
@@ -237,14 +236,6 @@ def _frame_along(u: np.ndarray) -> np.ndarray:
     return np.column_stack([e1, e2, np.cross(e1, e2)])
 
 
-def _quat_of_rotvec(phi: np.ndarray) -> tuple[float, float, float, float]:
-    t = float(np.linalg.norm(phi))
-    if t < 1e-12:
-        return 0.5 * phi[0], 0.5 * phi[1], 0.5 * phi[2], 1.0
-    s = math.sin(0.5 * t) / t
-    return s * phi[0], s * phi[1], s * phi[2], math.cos(0.5 * t)
-
-
 class CartesianTrajectory:
     """
     A Cartesian reference defined for every t [s] (module docstring). Build with
@@ -305,15 +296,10 @@ class CartesianTrajectory:
         return self._state_from_axes(np.asarray(y), np.asarray(yd), np.asarray(ydd))
 
     def _state_from_axes(self, y, yd, ydd) -> CartesianState:
-        Qp, Qo = self._Qp, self._Qo
-        p = self.start.position + Qp @ y[:3]
-        phi, phid, phidd = Qo @ y[3:], Qo @ yd[3:], Qo @ ydd[3:]
-        qe = _quat_of_rotvec(phi)
-        o = np.array(quat_multiply_k(*qe, *self.start.orientation))
-        rates = angular_rates_k(*phi, *phid, *phidd)
-        v = np.concatenate([Qp @ yd[:3], rates[:3]])
-        a = np.concatenate([Qp @ ydd[:3], rates[3:]])
-        return CartesianState(p, o, v, a)
+        out = np.empty(19)
+        path_state_into(y, yd, ydd, self.start.position, self.start.orientation, self._Qp,
+                        self._Qo, out)  # fmt: skip
+        return CartesianState(out[:3], out[3:7], out[7:13], out[13:])
 
     def sample_many(self, times) -> CartesianState:
         """Samples at times (M,) [s], stacked: position (M, 3), orientation (M, 4), ..."""

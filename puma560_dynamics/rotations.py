@@ -21,6 +21,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
 from ._jit import kernel
 
@@ -35,6 +36,7 @@ __all__ = [
     'left_jacobian',
     'angular_rates',
     'quat_angle',
+    'path_state_into',
 ]
 
 
@@ -265,3 +267,45 @@ def angular_rates(phi, phid, phidd) -> tuple[np.ndarray, np.ndarray]:
     out = angular_rates_k(*_vec(phi, 3, 'phi'), *_vec(phid, 3, 'phid'),
                           *_vec(phidd, 3, 'phidd'))  # fmt: skip
     return np.array(out[:3]), np.array(out[3:])
+
+
+@njit(cache=True)
+def path_state_into(y, yd, ydd, p0, q0, Qp, Qo, out):
+    """
+    The tool frame's state from the six path axes of a Cartesian reference
+    (:class:`puma560_control.cartesian.CartesianTrajectory`): y, yd, ydd (6,) the axes'
+    position, rate and acceleration (3 position axes in the frame Qp (3, 3), 3 rotation-vector
+    axes in the frame Qo (3, 3)); p0 (3,) [m] and q0 (4,) the start pose. out (19,) <-
+    position (3,) [m], quaternion (4,), twist (6,) (v, omega), its rate (6,), with
+    p = p0 + Qp y[:3], R = exp([phi]x) R(q0), phi = Qo y[3:], omega = J_l(phi) phid.
+    """
+    for i in range(3):
+        p = p0[i]
+        v = 0.0
+        a = 0.0
+        for j in range(3):
+            p += Qp[i, j] * y[j]
+            v += Qp[i, j] * yd[j]
+            a += Qp[i, j] * ydd[j]
+        out[i] = p
+        out[7 + i] = v
+        out[13 + i] = a
+    ph = np.empty(3)
+    phd = np.empty(3)
+    phdd = np.empty(3)
+    for i in range(3):
+        ph[i] = Qo[i, 0] * y[3] + Qo[i, 1] * y[4] + Qo[i, 2] * y[5]
+        phd[i] = Qo[i, 0] * yd[3] + Qo[i, 1] * yd[4] + Qo[i, 2] * yd[5]
+        phdd[i] = Qo[i, 0] * ydd[3] + Qo[i, 1] * ydd[4] + Qo[i, 2] * ydd[5]
+    t = math.sqrt(ph[0] * ph[0] + ph[1] * ph[1] + ph[2] * ph[2])
+    if t < 1e-12:
+        s, w = 0.5, 1.0
+    else:
+        s, w = math.sin(0.5 * t) / t, math.cos(0.5 * t)
+    o = quat_multiply_k(s * ph[0], s * ph[1], s * ph[2], w, q0[0], q0[1], q0[2], q0[3])
+    for i in range(4):
+        out[3 + i] = o[i]
+    r = angular_rates_k(ph[0], ph[1], ph[2], phd[0], phd[1], phd[2], phdd[0], phdd[1], phdd[2])
+    for i in range(3):
+        out[10 + i] = r[i]
+        out[16 + i] = r[3 + i]
