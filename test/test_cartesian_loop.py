@@ -5,11 +5,13 @@ ExplicitModel('full', 'table_a3'), terms at 250 Hz, the law every period, 12-bit
 
 The issue's tolerances: the target is reached within 0.1 mm and 0.01 deg, and the wrist
 centre stays within 0.5 mm of the straight line during the motion (the tool frame is frame 6
-at the wrist centre). The same for the baseline, joint-space computed torque following the
-path through IK. With a perfect model and no friction or D/A, each task axis follows
-e'' + kv e' + kp e = 0: the response to a 1 mm / 0.5 deg error is (1 + wn t) exp(-wn t)
-within 3 % of the initial error (the zero-order hold of a 1 ms period at wn = 40 rad/s
-changes it by ~wn dt / 2 = 2 %), and the other axes stay within 0.1 % of it (decoupling).
+at the wrist centre), and so does the tool point of a tool offset. The same for the
+baseline, joint-space computed torque following the path through IK.
+
+With a perfect model and no friction or D/A, each task axis follows e'' + kv e' + kp e = 0:
+the response to a 1 mm / 0.5 deg error is (1 + wn t) exp(-wn t) within 3 % of the initial
+error (the zero-order hold of a 1 ms period at wn = 40 rad/s changes it by ~wn dt / 2 = 2 %),
+and the other axes stay within 0.1 % of it (decoupling).
 """
 
 import math
@@ -41,8 +43,16 @@ def goal_pose(kin, q=Q0, dp=DP, rot=ROT):
     return validate_pose(T[:3, 3] + dp, quat_from_matrix(exp_so3(rot) @ T[:3, :3]))
 
 
-def run(tracking):
-    loop = CartesianLoop(Q0, tracking=tracking)
+def tool_offset():
+    """A tool 0.12 m out along z6 and 2 cm aside, turned 20 deg about y6."""
+    T = np.eye(4)
+    T[:3, :3] = exp_so3([0.0, math.radians(20.0), 0.0])
+    T[:3, 3] = (0.0, 0.02, 0.12)
+    return T
+
+
+def run(tracking, tool=None):
+    loop = CartesianLoop(Q0, tracking=tracking, tool=tool)
     tgt = goal_pose(loop.kin)
     loop.run_until(T_GOAL)
     traj = loop.send_pose(tgt)
@@ -58,8 +68,12 @@ def line_deviation(rec, traj):
     return np.linalg.norm(rel - np.outer(rel @ u, u), axis=1).max()
 
 
-@pytest.fixture(scope='module', params=['operational', 'joint'])
+@pytest.fixture(scope='module', params=['operational', 'joint', 'operational, tool'])
 def motion(request):
+    """The motion with each law; with the tool offset the tool point (not the wrist
+    centre) is the one moving on the line."""
+    if request.param == 'operational, tool':
+        return run('operational', tool_offset())
     return run(request.param)
 
 
