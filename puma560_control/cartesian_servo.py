@@ -93,8 +93,11 @@ class ServoCore:
         self.planner = planner
         self.law = law
         self.joint_limits: JointLimits = planner.joint_limits
-        self.joint_kp = np.asarray(joint_kp, dtype=float)
-        self.joint_kv = np.asarray(joint_kv, dtype=float)
+        self.joint_kp = np.array(joint_kp, dtype=float)
+        self.joint_kv = np.array(joint_kv, dtype=float)
+        for name, k in (('joint_kp', self.joint_kp), ('joint_kv', self.joint_kv)):
+            if k.shape != (6,) or not np.isfinite(k).all() or np.any(k <= 0.0):
+                raise ValueError(f'{name} must be 6 finite values > 0, got {k.tolist()}')
         self.tracking = tracking
         q0 = np.zeros(6) if q0 is None else np.asarray(q0, dtype=float)
         self.active: Trajectory | CartesianTrajectory = Trajectory.hold(q0, t0)

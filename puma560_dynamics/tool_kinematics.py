@@ -177,7 +177,7 @@ def _chain(g, q):
 
 @kernel
 def _tool_point(x6, y6, z6, o4, tool):
-    """Tool point p = o4 + R06 t and the tool rotation R0t = R06 R6t (row-major 9-tuple)."""
+    """The tool point p = o4 + R06 t (3-tuple) for the tool offset's translation t."""
     tx, ty, tz = tool[0, 3], tool[1, 3], tool[2, 3]
     p = (o4[0] + x6[0] * tx + y6[0] * ty + z6[0] * tz,
          o4[1] + x6[1] * tx + y6[1] * ty + z6[1] * tz,
@@ -454,8 +454,6 @@ class ToolKinematics:
         self.shoulder_offset = float(d2 + d3)  # d [m]
         self.rho = math.hypot(a3, d4)  # [m] elbow to wrist centre
         self.psi = math.atan2(a3, d4)  # [rad]
-        # Reach of the wrist centre from the shoulder axis line: |a2 -+ rho| [m].
-        self.reach = (abs(a2 - self.rho), a2 + self.rho)
 
     def __repr__(self):
         return f'ToolKinematics(geometry={self.geometry.tolist()}, tool={self.tool.tolist()})'

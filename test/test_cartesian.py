@@ -23,7 +23,6 @@ from puma560_control.cartesian import (
     REASONS,
     CartesianLimits,
     CartesianPlanner,
-    CartesianTrajectory,
     PoseRejected,
     cartesian_to_joint,
     joint_to_cartesian,
@@ -161,10 +160,8 @@ def test_joint_rates_slow_the_path_down_or_reject_it():
     fast = CartesianLimits(3.0, 60.0, 3000.0, 10.0, 250.0, 12000.0)
     traj = plan(target(), planner=CartesianPlanner(KIN, fast))
     assert traj.slowdown > 1.0
-    t, st = dense(traj, dt=0.01)
-    for k in range(len(t)):
-        _, qd, qdd = cartesian_to_joint(KIN, CartesianTrajectory.sample(traj, t[k]),
-                                        traj.path_q[min(k, len(traj.path_q) - 1)])  # fmt: skip
+    for t, q_near in zip(traj.path_t, traj.path_q, strict=True):
+        _, qd, qdd = cartesian_to_joint(KIN, traj.sample(t), q_near)
         assert np.all(np.abs(qd) <= PUMA560_LIMITS.velocity * (1 + 1e-6))
         assert np.all(np.abs(qdd) <= PUMA560_LIMITS.acceleration * (1 + 1e-6))
     with pytest.raises(PoseRejected, match='joint rates') as exc:
@@ -331,11 +328,13 @@ def test_joint_goal_replaces_cartesian_motion_without_jump():
     lim = PUMA560_LIMITS
     np.testing.assert_array_less(np.abs(after[0] - before[0]), 2 * DT * lim.velocity + 1e-9)
     np.testing.assert_array_less(np.abs(after[1] - before[1]), 2 * DT * lim.acceleration + 1e-9)
-    # the Cartesian reference of the joint motion at t_r is the old Cartesian state
-    s_old = CartesianTrajectory.sample(plan(target()), t_r)
+    # the Cartesian state of the joint motion at t_r is the old Cartesian state
+    s_old = plan(target()).sample(t_r)
     s_new = joint_to_cartesian(KIN, *traj.sample(t_r))
-    for x, y in zip(s_old, s_new, strict=True):
-        np.testing.assert_allclose(np.abs(x), np.abs(y), rtol=0, atol=1e-9)
+    for name in ('position', 'velocity', 'acceleration'):
+        np.testing.assert_allclose(getattr(s_new, name), getattr(s_old, name), rtol=0,
+                                   atol=1e-9)  # fmt: skip
+    assert abs(s_new.orientation @ s_old.orientation) == pytest.approx(1.0, abs=1e-12)
 
 
 def test_cartesian_goal_replaces_joint_motion_without_jump():
