@@ -347,8 +347,11 @@ def cartesian_to_joint(kin: ToolKinematics, state, q_near, branch: Branch | None
             raise PoseRejected('singularity', f'the state is {name}-singular '
                                               f'({value:.3g} < {low:.3g})')  # fmt: skip
     _, J, _, _ = kin.jacobian_terms(q)
-    qd = np.linalg.solve(J, s.velocity)
-    qdd = np.linalg.solve(J, s.acceleration - kin.jdot_qd(q, qd))
+    try:
+        qd = np.linalg.solve(J, s.velocity)
+        qdd = np.linalg.solve(J, s.acceleration - kin.jdot_qd(q, qd))
+    except np.linalg.LinAlgError:
+        raise PoseRejected('singularity', 'J is singular at the state') from None
     return q, qd, qdd
 
 

@@ -169,9 +169,17 @@ def test_joint_rates_slow_the_path_down_or_reject_it():
     assert exc.value.reason == 'joint_rate'
 
 
+def test_rejected_when_ruckig_cannot_plan():
+    """1e-5 m/s for 0.4 m is 11 h, beyond ruckig's longest trajectory (7600 s)."""
+    slow = CartesianLimits(1e-5, 1e-5, 1e-5, 1e-5, 1e-5, 1e-5)
+    with pytest.raises(PoseRejected, match='ruckig') as exc:
+        plan(target(), planner=CartesianPlanner(KIN, slow))
+    assert exc.value.reason == 'planning'
+
+
 def test_reasons_are_documented():
-    assert set(REASONS) >= {'quaternion', 'frame', 'position', 'start', 'unreachable',
-                            'singularity', 'joint_limit', 'joint_rate'}  # fmt: skip
+    assert set(REASONS) == {'quaternion', 'frame', 'position', 'start', 'unreachable',
+                            'singularity', 'joint_limit', 'joint_rate', 'planning'}  # fmt: skip
 
 
 # -- the path ------------------------------------------------------------------------------
