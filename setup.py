@@ -26,6 +26,7 @@ setup(
             'servo_node = puma560_control.servo_node:main',
             'send_goal = puma560_control.send_goal:main',
             'container = puma560_control.container:main',
+            'record = puma560_control.record:main',
         ],
     },
 )

@@ -21,6 +21,7 @@ arm_sim:
     payload_mass: 0.0                # payload on link 6, unknown to the controller [kg]
     payload_com_z: 0.05              # its centre of gravity on the z6 axis [m]
     brake_timeout_s: 0.5             # no valid command for this long: brakes on [s]
+    robot_description: true          # the plant's URDF on robot_description (latched)
     diagnostics_period_s: 1.0        # loop statistics on /diagnostics [s]
     thread_priority: 0               # 1..99: SCHED_FIFO (optional); 0: normal
     cpu_affinity: []                 # CPUs to pin the loop to (optional); []: any

@@ -37,6 +37,10 @@ command stays held, and they do not count as commands for the brake timeout (nor
 lockstep, for advancing). Commands in the servo's own form take a compiled fast path
 (:func:`kernels.read_float64_array`); any other goes through the complete checks.
 
+``robot_description`` (std_msgs/String, reliable, transient local, as robot_state_publisher
+publishes it): the URDF of the plant's own parameters (:mod:`puma560_dynamics.urdf`),
+once at start-up; a late subscriber (robot_state_publisher, RViz, Foxglove) still gets it.
+
 Loop statistics on ``/diagnostics`` once a second: the tick period and its execution time,
 the commands received per second, and the latency from publishing a state to receiving the
 command computed from it (the loop's stamp -> command time, as the hardware sees it).
@@ -63,9 +67,10 @@ from rclpy.serialization import deserialize_message
 from rclpy.time import Time
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, String
 
 from puma560_dynamics.friction import BREAKAWAY_TORQUE, STICTION_VELOCITY, VISCOUS_FRICTION
+from puma560_dynamics.urdf import urdf_xml
 
 from .contract import (
     ARM_SIM,
@@ -76,6 +81,8 @@ from .contract import (
     JOINT_NAMES,
     JOINT_STATES,
     JOINT_STATES_DECIMATED,
+    LATCHED_QOS,
+    ROBOT_DESCRIPTION,
     STREAM_PUB_QOS,
     STREAM_QOS_CHOICES,
     Controller,
@@ -138,6 +145,8 @@ PARAMS = [
     Param('payload_com_z', 0.05, "payload's centre of gravity on the z6 axis [m]", 'float'),
     Param('brake_timeout_s', 0.5, 'simulated time without a valid command before the brakes '
           'engage [s]; 0 disables', 'float', non_negative),
+    Param('robot_description', True, "publish the plant's URDF on robot_description "
+          '(latched, as robot_state_publisher does)', 'bool'),
     Param('diagnostics_period_s', 1.0, 'period of the loop statistics on /diagnostics [s]; '
           '0: none', 'float', non_negative),
     *scheduling_params(),
@@ -187,6 +196,14 @@ class ArmSim(Node):
                               if self.decimation else None)  # fmt: skip
         self.diag_pub = (self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
                          if p['diagnostics_period_s'] > 0 else None)  # fmt: skip
+        self.description_pub = None
+        if p['robot_description']:  # the plant's own (perturbed, loaded) arm, once, latched
+            how = (f'arm_sim plant: perturbation seed {seed} x {p["perturbation_scale"]:g}, '
+                   f'payload {p["payload_mass"]:g} kg at z6 = {p["payload_com_z"]:g} m')
+            self.description_pub = self.create_publisher(String, ROBOT_DESCRIPTION,
+                                                         LATCHED_QOS)  # fmt: skip
+            self.description_pub.publish(String(data=urdf_xml(params, joint_names=self.names,
+                                                              note=how)))  # fmt: skip
         reliability = (ReliabilityPolicy.RELIABLE if p['command_qos'] == 'reliable'
                        else ReliabilityPolicy.BEST_EFFORT)  # fmt: skip
         self.command_sub = self.create_subscription(

@@ -118,3 +118,45 @@ def test_dynamics_node_publishes_the_model_at_the_measured_state():
             np.testing.assert_array_equal(got, want)
         # 250 Hz on a 1000 Hz state stream: every fourth state
         assert loop.dynamics.published == pytest.approx(loop.time * 250, abs=2)
+
+
+def test_a_late_subscriber_receives_the_plants_robot_description(context):
+    """arm_sim latches the URDF of its own plant on robot_description: a subscriber created
+    after the publish (transient local, as robot_state_publisher's) still gets it, and it is
+    the URDF of the perturbed, loaded parameters the arm simulates."""
+    import time
+
+    from rclpy.executors import SingleThreadedExecutor
+    from std_msgs.msg import String
+
+    from puma560_control.contract import LATCHED_QOS, ROBOT_DESCRIPTION
+    from puma560_control.plant import plant_parameters
+
+    overrides = {'clock_mode': 'lockstep', 'perturbation_seed': 3, 'payload_mass': 1.5}
+    arm = arm_sim.ArmSim(context=context, parameter_overrides=[
+        Parameter(k, value=v) for k, v in overrides.items()])  # fmt: skip
+    late = rclpy.create_node('late_viewer', context=context)
+    got = []
+    try:
+        ex = SingleThreadedExecutor(context=context)
+        ex.add_node(arm)
+        ex.add_node(late)
+        for _ in range(20):  # the publish happened in the constructor, before this existed
+            ex.spin_once(timeout_sec=0.01)
+        late.create_subscription(String, ROBOT_DESCRIPTION, got.append, LATCHED_QOS)
+        deadline = time.monotonic() + 10.0
+        while not got and time.monotonic() < deadline:
+            ex.spin_once(timeout_sec=0.05)
+        ex.shutdown()
+    finally:
+        late.destroy_node()
+        arm.destroy_node()
+    assert len(got) == 1
+    xml = got[0].data
+    assert 'perturbation seed 3' in xml and 'payload 1.5 kg' in xml
+    import pinocchio as pin
+
+    model = pin.buildModelFromXML(xml)
+    masses = [model.inertias[i].mass for i in range(1, model.njoints)]
+    np.testing.assert_allclose(masses, plant_parameters(3, 1.0, 1.5, 0.05).masses(), rtol=0,
+                               atol=1e-12)  # the plant's own (perturbed, loaded) arm

@@ -73,7 +73,7 @@ def run(tmp_path_factory):
     """Record the loop; returns the file, the witness's messages and the recorders' stats."""
     path = tmp_path_factory.mktemp('rec') / 'run.mcap'
     node_path = path.with_name('on_node.mcap')
-    with LockstepLoop() as loop:
+    with LockstepLoop(arm={'robot_description': False}) as loop:  # the test publishes its own
         # robot_description is latched and published before any recorder exists.
         desc_pub = loop.client.create_publisher(String, 'robot_description', LATCHED)
         desc_pub.publish(String(data=DESCRIPTION))

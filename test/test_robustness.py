@@ -665,7 +665,9 @@ stamps = st.tuples(st.integers(-(2**31), 2**31 - 1), st.integers(0, 2**32 - 1))
 
 @st.composite
 def joint_states(draw):
-    n = draw(st.integers(0, 8))
+    # half the time the right length, so that well-formed states are drawn often enough for
+    # the accept path to be exercised (with 0..8 alone, ~1 in 30 examples)
+    n = draw(st.one_of(st.just(6), st.integers(0, 8)))
     good = st.lists(st.floats(-3, 3), min_size=n, max_size=n)
     msg = JointState()
     msg.name = draw(names)
