@@ -412,8 +412,11 @@ def run_layout(layout: str, rate_hz: float, duration_s: float = MOTION_S, *, env
         for name, args in LAYOUTS[layout]:
             cmd = [str(bin_dir / name), *args, '--ros-args', '--params-file', str(params)]
             procs.append(start(name, cmd, env, logs / f'{tag}_{name}.log', prefix_for(name)))
-        mon = start('monitor', [sys.executable, str(HERE), 'monitor', '--out', str(out)], env,
-                    logs / f'{tag}_monitor.log', prefix_for('monitor'), stdout_pipe=True)
+        nodes = [n for name, args in LAYOUTS[layout]
+                 for n in (args if name == 'container' else [name]) if not n.startswith('-')]
+        mon = start('monitor', [sys.executable, str(HERE), 'monitor', '--out', str(out),
+                                '--expect', *nodes], env, logs / f'{tag}_monitor.log',
+                    prefix_for('monitor'), stdout_pipe=True)  # fmt: skip
         wait_line(mon, 'READY', startup_timeout, others=procs)
         time.sleep(1.5)  # let start-up transients (first terms, discovery) pass
         mon.popen.send_signal(signal.SIGUSR1)

@@ -14,8 +14,9 @@ Clock modes (parameter ``clock_mode``):
 
 - ``realtime``: a wall timer at ``publish_rate_hz`` advances the plant, holding the latest
   command, by as many periods as the wall clock has run (so plant time keeps pace with wall
-  time when ticks are late), and publishes the state stamped with the ROS clock. The arm
-  owns the loop's clock: the servo computes on each state it publishes.
+  time when ticks are late), and publishes the state stamped with the ROS time its plant
+  time corresponds to (on the period's grid, whatever the tick's lateness). The arm owns
+  the loop's clock: the servo computes on each state it publishes.
 - ``lockstep``: simulated time. The node publishes ``/clock`` and the state at t_k, then
   waits for the servo's command; when it arrives it advances to t_{k+1} = t_k + 1 /
   ``publish_rate_hz`` and publishes again. If no command arrives within
@@ -179,6 +180,7 @@ class ArmSim(Node):
         self.overruns = 0  # real time: periods skipped after a stall
         self.commands = 0  # valid commands received
         self._wall0: float | None = None  # real time: steady time of plant time 0
+        self._ros_offset = 0.0  # real time: ROS time - steady time [s]
         self.rejections = RejectionLog(self.get_logger().warn)
         self.timeouts = 0
         self._published_wall = time.monotonic()
@@ -307,6 +309,7 @@ class ArmSim(Node):
         now = time.monotonic()
         if self._wall0 is None:
             self._wall0 = now - self.plant.time
+            self._ros_offset = self.get_clock().now().nanoseconds * 1e-9 - now
         due = int((now - self._wall0 - self.plant.time) / self.dt + 0.5)
         if due > MAX_CATCH_UP:
             skipped = due - MAX_CATCH_UP
@@ -345,9 +348,14 @@ class ArmSim(Node):
         return Time(nanoseconds=round(self.plant.time * 1e9))
 
     def _stamp_ns(self) -> int:
+        """The state's stamp: simulated time in lockstep; in real time the ROS time the
+        plant time corresponds to (plant time on the wall clock, not the moment of
+        publishing), so that stamps lie on the period's grid however late a tick comes."""
         if self.lockstep:
             return round(self.plant.time * 1e9)
-        return self.get_clock().now().nanoseconds
+        if self._wall0 is None:  # before the first tick
+            return self.get_clock().now().nanoseconds
+        return round((self._wall0 + self.plant.time + self._ros_offset) * 1e9)
 
     def publish_state(self) -> None:
         """Publish the current state (and in lockstep /clock); the harness calls it to

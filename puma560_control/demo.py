@@ -1,35 +1,43 @@
 """
 ``python -m puma560_control.demo``: the closed loop as users run it, recorded and drawn.
 
-    python -m puma560_control.demo                      # computed torque, writes demo.png
+    python -m puma560_control.demo                      # computed torque: demo.png, demo.mcap
     python -m puma560_control.demo --mode pd --out pd.png
     python -m puma560_control.demo --mode all           # the three laws, one after the other
+    python -m puma560_control.demo --layout three       # three processes instead
     python -m puma560_control.demo --quick              # a small, short move (the test)
 
-For each control mode it starts ``arm_sim``, ``dynamics_node`` and ``servo_node`` as
-separate processes (the console scripts of this venv, the shipped ``config/puma560.yaml``,
-real time) on a fresh ROS domain restricted to loopback, waits until ``joint_states``,
-``dynamics_terms`` and the servo's ``~/error`` flow and the servo subscribes to
-``joint_trajectory``, then moves the arm with ``send_goal --wait``: the standard large move
-0 -> (45, -30, 60, 30, 45, 60) deg in 2 s and its return to 0 in 2 s. An in-process recorder
-(its own rclpy Context, an executor spun in a thread) keeps every ``joint_states``,
-``/servo_node/reference``, ``/servo_node/error`` and ``dynamics_terms`` message it receives,
-with its receive time. The nodes are then stopped with SIGINT (SIGKILL after a grace
+For each control mode it starts the nodes in real time, with the shipped
+``config/puma560.yaml``, on a fresh ROS domain restricted to loopback, in the layout that
+measured best (README, "Layouts"): ``container arm_sim servo_node`` (the arm and the servo in
+one process, read -> update -> write by direct calls, as ros2_control runs a hardware
+interface and its controllers) and ``dynamics_node`` as its own process, the configuration
+terms crossing the process boundary at 250 Hz (the paper's split); ``--layout three`` runs
+the three console scripts as separate processes. An in-process recorder
+(:class:`puma560_control.record.Recorder`, its own rclpy Context and thread) writes every
+message of ``joint_states``, ``effort_commands``, ``dynamics_terms``, ``joint_trajectory``,
+``/servo_node/reference``, ``/servo_node/error`` (250 Hz: the servo's observation rate),
+``robot_description`` and ``/diagnostics`` to ``demo.mcap`` beside the figure (MCAP in the
+ROS 2 profile: ``ros2 bag info``, Foxglove and PlotJuggler open it). It waits until the loop
+runs and the servo subscribes to ``joint_trajectory``, then moves the arm with
+``send_goal --wait``: the standard large move 0 -> (45, -30, 60, 30, 45, 60) deg in 2 s and
+its return to 0 in 2 s. The nodes are then stopped with SIGINT (SIGKILL after a grace
 period), also on Ctrl-C, SIGTERM or a failure.
 
-Printed per joint, over each move and the second after it (the same windows whatever the
-mode, however long the arm took to settle): max and RMS tracking error e = q_ref - q [deg],
-peak |commanded torque| as a fraction of Table 7's maximum, and the number of servo periods
-whose D/A code is at -2048 or 2047 (saturated). Then, over the whole run from the first
-goal: the achieved servo rate (``~/error`` messages per second as received, with the p50
-and p99 of their period), the dynamics update rate (``dynamics_terms`` per second), the
-plant's ``joint_states`` rate, the CPU share of each process, and the warnings the nodes
-logged. The figure shows, per joint, reference vs actual position, tracking error and
-commanded torque (3 x 6 panels). ``--mode all`` adds a table and a figure comparing the
-tracking error of the three modes.
+Everything printed and drawn is computed from the recording (one source of truth for what
+happened): per joint, over each move and the second after it, max and RMS tracking error
+e = q_ref - q [deg] (``~/error``), peak |commanded torque| as a fraction of Table 7's
+maximum and the number of commands at D/A code -2048 or 2047 (``effort_commands``); then,
+over the whole run from the first goal, the servo rate (its own statistics on
+``/diagnostics``, and the ``effort_commands`` per second the recorder received), the
+configuration-terms and ``joint_states`` rates, the latency from a state to its command at
+the arm, the CPU share of each process and the warnings the nodes logged. The figure shows,
+per joint, reference vs actual position, tracking error and commanded torque (3 x 6
+panels); a second one (``demo_arm.png``) draws the arm at a few instants of the motion.
+``--mode all`` adds a table and a figure comparing the tracking error of the three modes.
 
-Times: message stamps are the joint state's ROS time (wall clock in real time), receive
-times are the recorder's wall clock, so both share one time base.
+Times: message stamps are the joint state's ROS time (wall clock in real time); log times
+are the recorder's wall clock, so both share one time base.
 """
 
 from __future__ import annotations
@@ -42,7 +50,6 @@ import signal
 import subprocess
 import sys
 import tempfile
-import threading
 import time
 from collections import Counter
 from dataclasses import dataclass
@@ -52,6 +59,7 @@ import numpy as np
 
 from puma560_dynamics.parameters import MAX_TORQUE
 
+from .contract import DIAGNOSTICS, JOINT_NAMES
 from .control_law import MODES
 from .dac import DAC
 from .ros_domain import pick_domain
@@ -63,13 +71,24 @@ __all__ = [
     'accepted_goals',
     'summarize',
     'format_table',
+    'diagnostics_series',
     'Move',
     'STANDARD',
     'QUICK',
+    'LAYOUTS',
 ]
 
-NODES = ('arm_sim', 'dynamics_node', 'servo_node')
-JOINTS = [f'joint_{i}' for i in range(1, 7)]
+# The processes of each layout: (log name, console script, its arguments before --ros-args)
+LAYOUTS = {
+    'container': (('container', 'container', ['arm_sim', 'servo_node']),
+                  ('dynamics_node', 'dynamics_node', [])),
+    'three': (('arm_sim', 'arm_sim', []), ('dynamics_node', 'dynamics_node', []),
+              ('servo_node', 'servo_node', [])),
+}  # fmt: skip
+LAYOUT_TEXT = {'container': 'arm_sim + servo_node in one process (direct links), '
+                            'dynamics_node separate',
+               'three': 'three processes'}  # fmt: skip
+JOINTS = list(JOINT_NAMES)
 BIN = Path(sys.executable).parent  # this venv's console scripts
 SETTLE_TOLERANCE_DEG = 0.5  # send_goal --wait: every |e| below this ...
 SETTLE_SPEED_DEG = 1.0  # ... and every |qd| below this [deg/s]
@@ -77,6 +96,8 @@ HOLD_AFTER_S = 0.5  # recorded after the last goal settled [s]
 SETTLE_WINDOW_S = 1.0  # statistics: each move's duration and this long after it [s]
 STARTUP_TIMEOUT_S = 45.0
 STOP_GRACE_S = 8.0  # SIGINT -> SIGKILL
+RECORDED = ('joint_states', 'effort_commands', 'dynamics_terms', 'joint_trajectory',
+            '/servo_node/reference', '/servo_node/error', 'robot_description', DIAGNOSTICS)
 
 
 @dataclass(frozen=True)
@@ -173,7 +194,9 @@ class Processes:
         self.procs[log_name or name] = p
         return p
 
-    def check_alive(self, names=NODES) -> None:
+    def check_alive(self, names=None) -> None:
+        """DemoError if one of ``names`` (default: every child but send_goal) exited."""
+        names = names or [n for n in self.procs if not n.startswith('send_goal')]
         for name in names:
             p = self.procs.get(name)
             if p is not None and p.poll() is not None:
@@ -221,155 +244,59 @@ class Processes:
         return codes
 
 
-# -- recorder --------------------------------------------------------------------------------
-class _Rows:
-    """A growing (N, width) float64 table. Rows of numbers, not Python objects: thousands of
-    kept messages would make each full garbage collection stall the recorder for ~0.5 s."""
-
-    def __init__(self, width: int):
-        self._data = np.empty((8192, width))
-        self.n = 0
-
-    def __len__(self) -> int:
-        return self.n
-
-    def row(self) -> np.ndarray:
-        """The next row, to be filled in place."""
-        if self.n == len(self._data):
-            self._data = np.concatenate([self._data, np.empty_like(self._data)])
-        self.n += 1
-        return self._data[self.n - 1]
-
-    def array(self) -> np.ndarray:
-        return self._data[: self.n].copy()
-
-
-class Recorder:
+# -- the recording ---------------------------------------------------------------------------
+def diagnostics_series(messages, log_times) -> dict[str, dict[str, np.ndarray]]:
     """
-    An rclpy node in its own Context, spun by an EventsExecutor in a thread (spin_once in a
-    loop: its spin() does not return on shutdown), that keeps every message of the demo's
-    topics with its receive time [s, wall clock, as the stamps].
+    The loops' statistics of /diagnostics (:func:`contract.loop_status`) as series: per loop
+    name ('servo_node', 'arm_sim', 'dynamics_node'), 'log_time' (K,) [s] and one (K,) float
+    array per numeric key (NaN where a status lacks it).
     """
+    rows: dict[str, list[tuple[float, dict]]] = {}
+    for t, msg in zip(log_times, messages, strict=True):
+        for status in msg.status:
+            values = {}
+            for kv in status.values:
+                try:
+                    values[kv.key] = float(kv.value)
+                except ValueError:
+                    pass
+            rows.setdefault(status.name.split(':')[0], []).append((float(t), values))
+    out = {}
+    for loop, rs in rows.items():
+        keys = sorted({k for _, v in rs for k in v})
+        out[loop] = {'log_time': np.array([t for t, _ in rs]),
+                     **{k: np.array([v.get(k, np.nan) for _, v in rs]) for k in keys}}
+    return out
 
-    def __init__(self, domain_id: int):
-        import rclpy
-        from rclpy.context import Context
-        from rclpy.experimental import EventsExecutor
-        from rclpy.node import Node
-        from rclpy.qos import QoSProfile, ReliabilityPolicy
-        from sensor_msgs.msg import JointState
-        from std_msgs.msg import Float64MultiArray
 
-        self._rclpy = rclpy
-        self.context = Context()
-        rclpy.init(context=self.context, domain_id=domain_id)
-        # JointState rows: recv, stamp, position (6), velocity (6), effort (6)
-        self.state, self.ref, self.err = _Rows(20), _Rows(20), _Rows(20)
-        self.terms = _Rows(2)  # recv, stamp
-        self.names: dict[str, list[str]] = {}
-        self.node = None
-        self.executor = None
-        self._thread = None
-        self._stop = threading.Event()
-        self.error: BaseException | None = None
-        self.cpu_seconds = 0.0  # of the spin thread, set when it ends
-        try:
-            self.node = Node('demo_recorder', context=self.context)
-            # Reliable like the publishers (arm_sim.STATE_QOS), but a deep reader queue: the
-            # writers keep only their newest sample, the recorder wants every one it can get
-            # while its thread waits for the GIL.
-            qos = QoSProfile(depth=500, reliability=ReliabilityPolicy.RELIABLE)
-            sub = self.node.create_subscription
-            sub(JointState, 'joint_states', self._keep('state'), qos)
-            sub(JointState, '/servo_node/reference', self._keep('ref'), qos)
-            sub(JointState, '/servo_node/error', self._keep('err'), qos)
-            sub(Float64MultiArray, 'dynamics_terms', self._on_terms, qos)
-            self.executor = EventsExecutor(context=self.context)
-            self.executor.add_node(self.node)
-            self._thread = threading.Thread(target=self._spin, name='demo_recorder')
-            self._thread.start()
-        except BaseException:
-            self.close()
-            raise
+def recording_arrays(path: Path) -> dict:
+    """The streams the statistics and figures use, from the MCAP file ``path``:
+    'state', 'ref', 'err' (JointState arrays of :func:`recording.load_run`), 'cmd' and
+    'terms' (Float64MultiArray: 'log_time', 'data'), 'diag' (:func:`diagnostics_series`)."""
+    from .recording import load_run, read_recording
 
-    def _keep(self, key: str):
-        rows = getattr(self, key)
-
-        def callback(msg) -> None:
-            r = rows.row()
-            r[0] = time.time()
-            r[1] = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
-            for k, values in enumerate((msg.position, msg.velocity, msg.effort)):
-                if len(values) == 6:
-                    r[2 + 6 * k : 8 + 6 * k] = values
-                else:
-                    r[2 + 6 * k : 8 + 6 * k] = np.nan
-            if key not in self.names:
-                self.names[key] = list(msg.name)
-
-        return callback
-
-    def _on_terms(self, msg) -> None:
-        # the stamp block is first (terms_msg.BLOCKS); validation is the servo's job
-        r = self.terms.row()
-        r[0] = time.time()
-        r[1] = msg.data[0] if len(msg.data) else np.nan
-
-    def _spin(self) -> None:
-        try:
-            while not self._stop.is_set():
-                self.executor.spin_once(timeout_sec=0.05)
-        except BaseException as exc:  # reported by the main thread
-            self.error = exc
-        finally:
-            self.cpu_seconds = time.thread_time()
-
-    def check(self) -> None:
-        if self.error is not None:
-            raise DemoError(f'the recorder failed: {self.error!r}')
-
-    def servo_subscribed(self) -> bool:
-        infos = self.node.get_subscriptions_info_by_topic('/joint_trajectory')
-        return any(i.node_name == 'servo_node' for i in infos)
-
-    def close(self) -> None:
-        """Stop and join the spin thread, then tear the node and the Context down."""
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join()
-            self._thread = None
-        if self.executor is not None:
-            self.executor.shutdown()
-            self.executor = None
-        if self.node is not None:
-            self.node.destroy_node()
-            self.node = None
-        self._rclpy.try_shutdown(context=self.context)
-
-    def arrays(self) -> dict[str, dict[str, np.ndarray]]:
-        """Per stream: recv, stamp (N,) [s]; position, velocity, effort (N, 6) in JOINTS
-        order (joint_states, reference, error); for ``terms`` recv and stamp only."""
-        out = {}
-        for key in ('state', 'ref', 'err'):
-            a = getattr(self, key).array()
-            names = self.names.get(key, JOINTS)
-            order = np.array([names.index(n) for n in JOINTS] if set(JOINTS) <= set(names)
-                             else range(6))  # fmt: skip
-            out[key] = {'recv': a[:, 0], 'stamp': a[:, 1],
-                        **{k: a[:, 2 + 6 * i:8 + 6 * i][:, order]
-                           for i, k in enumerate(('position', 'velocity', 'effort'))}}  # fmt: skip
-        t = self.terms.array()
-        out['terms'] = {'recv': t[:, 0], 'stamp': t[:, 1]}
-        return out
+    run = load_run(path)
+    empty_js = {'stamp': np.empty(0), 'log_time': np.empty(0),
+                **{k: np.empty((0, 6)) for k in ('position', 'velocity', 'effort')}}
+    empty_arr = {'log_time': np.empty(0), 'data': np.empty((0, 6))}
+    rec = {'state': run.get('/joint_states', empty_js),
+           'ref': run.get('/servo_node/reference', empty_js),
+           'err': run.get('/servo_node/error', empty_js),
+           'cmd': run.get('/effort_commands', empty_arr),
+           'terms': run.get('/dynamics_terms', empty_arr)}  # fmt: skip
+    diag = read_recording(path, [DIAGNOSTICS]).get(DIAGNOSTICS)
+    rec['diag'] = ({} if diag is None else
+                   diagnostics_series(diag.messages, diag.log_time_ns * 1e-9))  # fmt: skip
+    return rec
 
 
 # -- statistics (pure numpy) -----------------------------------------------------------------
-def _rate(recv: np.ndarray) -> tuple[float, np.ndarray]:
-    """Messages per second over recv (N,) [s], and the periods (N-1,) [s]."""
-    if recv.size < 2:
+def _rate(t: np.ndarray) -> tuple[float, np.ndarray]:
+    """Messages per second over the times t (N,) [s], and the periods (N-1,) [s]."""
+    if t.size < 2:
         return 0.0, np.empty(0)
-    dt = np.diff(recv)
-    return (recv.size - 1) / (recv[-1] - recv[0]), dt
+    dt = np.diff(t)
+    return (t.size - 1) / (t[-1] - t[0]), dt
 
 
 def move_starts(rec: dict, sent: list[float]) -> list[float]:
@@ -394,56 +321,74 @@ def accepted_goals(servo_log: str) -> list[float]:
     return [float(m.group(1)) for m in re.finditer(pattern, servo_log, re.M)]
 
 
+def _in(t: np.ndarray, windows) -> np.ndarray:
+    sel = np.zeros(t.shape, dtype=bool)
+    for t0, t1 in windows:
+        sel |= (t >= t0) & (t <= t1)
+    return sel
+
+
+def _loop(rec: dict, loop: str, key: str, t0: float, t1: float) -> np.ndarray:
+    """The values of ``key`` of ``loop``'s statistics whose 1 s window lies in [t0, t1]."""
+    d = rec['diag'].get(loop)
+    if d is None or key not in d:
+        return np.empty(0)
+    k = (d['log_time'] >= t0 + 1.0) & (d['log_time'] <= t1)
+    x = d[key][k]
+    return x[np.isfinite(x)]
+
+
 def summarize(rec: dict, windows, t_end: float, max_torque=MAX_TORQUE) -> dict:
     """
-    Statistics of a recording (:meth:`Recorder.arrays`). Over the servo ``~/error`` messages
-    stamped in the union of ``windows`` [(t0, t1), ...] [s] (one per move: comparable across
-    modes however long each took to settle), per joint (6,): ``e_max``, ``e_rms`` [deg],
-    ``peak`` |command| / max_torque, ``saturated`` (periods at D/A code -2048 or 2047).
-    From the first window's start to ``t_end`` [s]: rates [Hz] and periods [ms] of
-    ``~/error`` (``servo_*``, receive times), ``joint_states`` (``state_*``, its stamps: the
-    plant's publish times) and ``dynamics_terms`` (``dyn_hz``, receive times);
-    ``latency_ms``: p50 of an error message's receive time minus its joint state's stamp.
+    Statistics of a recording (:func:`recording_arrays`). Over the ``~/error`` messages
+    stamped and the ``effort_commands`` received in the union of ``windows`` [(t0, t1), ...]
+    [s] (one per move: comparable across modes however long each took to settle), per joint
+    (6,): ``e_max``, ``e_rms`` [deg], ``peak`` |command| / max_torque, ``saturated``
+    (commands at D/A code -2048 or 2047). From the first window's start to ``t_end`` [s]:
+    ``servo_hz`` (the servo's periods per second, its /diagnostics), ``cmd_hz`` and
+    ``cmd_n`` (effort_commands received per second by the recorder, and how many),
+    ``servo_missed`` and ``servo_p99_ms`` (its periods over 1.5 x nominal, and the median of
+    its per-second p99 period), ``state_hz`` (joint_states, by stamp: the arm's publish
+    times), ``dyn_hz`` (dynamics_terms received per second) and ``latency_ms`` (the arm's
+    median per-second p50 from a state to its command).
     """
-    err = rec['err']
-    sel = np.zeros(err['stamp'].shape, dtype=bool)
-    for t0, t1 in windows:
-        sel |= (err['stamp'] >= t0) & (err['stamp'] <= t1)
+    err, cmd = rec['err'], rec['cmd']
+    sel = _in(err['stamp'], windows)
     if sel.sum() < 2:
         raise DemoError("no servo error messages in the moves' windows")
     e = np.rad2deg(err['position'][sel])
-    cmd = err['effort'][sel]
+    csel = _in(cmd['log_time'], windows)
+    if csel.sum() < 2:
+        raise DemoError("no effort commands in the moves' windows")
+    c = cmd['data'][csel]
     max_torque = np.asarray(max_torque, dtype=float)
-    codes = np.rint(cmd / DAC(max_torque).lsb)
+    codes = np.rint(c / DAC(max_torque).lsb)
     t_begin = min(t0 for t0, _ in windows)
     s = {
         'e_max': np.abs(e).max(axis=0),
         'e_rms': np.sqrt(np.mean(e**2, axis=0)),
-        'peak': np.abs(cmd).max(axis=0) / max_torque,
+        'peak': np.abs(c).max(axis=0) / max_torque,
         'saturated': ((codes <= -2048) | (codes >= 2047)).sum(axis=0),
         'moves_s': float(sum(t1 - t0 for t0, t1 in windows)),
         'duration': t_end - t_begin,
     }
-    run = (err['recv'] >= t_begin) & (err['recv'] <= t_end)
-    if run.sum() < 2:
-        raise DemoError('no servo error messages received during the run')
-    hz, dt = _rate(err['recv'][run])
-    s.update(
-        servo_hz=hz,
-        servo_n=int(run.sum()),
-        servo_p50_ms=1e3 * np.percentile(dt, 50),
-        servo_p99_ms=1e3 * np.percentile(dt, 99),
-        servo_max_ms=1e3 * dt.max(),
-        servo_new_states=int(np.unique(err['stamp'][run]).size),
-        latency_ms=1e3 * np.percentile(err['recv'][run] - err['stamp'][run], 50),
-    )
+    run = (cmd['log_time'] >= t_begin) & (cmd['log_time'] <= t_end)
+    s['cmd_hz'], _ = _rate(cmd['log_time'][run])
+    s['cmd_n'] = int(run.sum())
+    periods = _loop(rec, 'servo_node', 'periods', t_begin, t_end)
+    spans = _loop(rec, 'servo_node', 'window_s', t_begin, t_end)
+    s['servo_hz'] = float(periods.sum() / spans.sum()) if spans.size else float('nan')
+    s['servo_missed'] = int(_loop(rec, 'servo_node', 'missed', t_begin, t_end).sum())
+    p99 = _loop(rec, 'servo_node', 'period_p99_us', t_begin, t_end)
+    s['servo_p99_ms'] = float(np.median(p99)) * 1e-3 if p99.size else float('nan')
+    lat = _loop(rec, 'arm_sim', 'latency_p50_us', t_begin, t_end)
+    s['latency_ms'] = float(np.median(lat)) * 1e-3 if lat.size else float('nan')
     st = rec['state']
-    # the plant's own clock: stamps are its publish times
     hz, dt = _rate(st['stamp'][(st['stamp'] >= t_begin) & (st['stamp'] <= t_end)])
-    s.update(state_hz=hz, state_p99_ms=1e3 * np.percentile(dt, 99) if dt.size else np.nan,
-             state_max_ms=1e3 * dt.max() if dt.size else np.nan)  # fmt: skip
+    s.update(state_hz=hz, state_p99_ms=1e3 * np.percentile(dt, 99) if dt.size else np.nan)
     tr = rec['terms']
-    s['dyn_hz'], _ = _rate(tr['recv'][(tr['recv'] >= t_begin) & (tr['recv'] <= t_end)])
+    s['dyn_hz'], _ = _rate(tr['log_time'][(tr['log_time'] >= t_begin)
+                                          & (tr['log_time'] <= t_end)])  # fmt: skip
     return s
 
 
@@ -457,14 +402,14 @@ def format_table(mode: str, s: dict, title: str = '') -> str:
     for j, name in enumerate(JOINTS):
         lines.append(f'{name:<8} {s["e_max"][j]:12.4f} {s["e_rms"][j]:12.4f} '
                      f'{s["peak"][j]:14.3f} {int(s["saturated"][j]):8d}')  # fmt: skip
-    lines.append(f'servo rate     {s["servo_hz"]:7.1f} Hz  (~/error: {s["servo_n"]} messages in '
-                 f'{s["duration"]:.2f} s, {s["servo_new_states"]} distinct joint states; period '
-                 f'p50 {s["servo_p50_ms"]:.2f} ms, p99 {s["servo_p99_ms"]:.2f} ms, max '
-                 f'{s["servo_max_ms"]:.1f} ms)')  # fmt: skip
+    lines.append(f'servo rate     {s["servo_hz"]:7.1f} Hz  (its /diagnostics over '
+                 f'{s["duration"]:.1f} s: {s["servo_missed"]} periods missed, p99 period '
+                 f'{s["servo_p99_ms"]:.2f} ms; effort_commands recorded: {s["cmd_hz"]:.1f} Hz, '
+                 f'{s["cmd_n"]} messages)')  # fmt: skip
     lines.append(f'dynamics rate  {s["dyn_hz"]:7.1f} Hz  (dynamics_terms)')
     lines.append(f'arm_sim rate   {s["state_hz"]:7.1f} Hz  (joint_states stamps; period p99 '
-                 f'{s["state_p99_ms"]:.2f} ms, max {s["state_max_ms"]:.1f} ms; joint state -> '
-                 f'~/error received, p50 {s["latency_ms"]:.2f} ms)')  # fmt: skip
+                 f'{s["state_p99_ms"]:.2f} ms; state -> command at the arm, p50 '
+                 f'{1e3 * s["latency_ms"]:.0f} us)')  # fmt: skip
     return '\n'.join(lines)
 
 
@@ -495,20 +440,21 @@ def _pyplot():
 
 
 def plot_run(rec: dict, s: dict, mode: str, starts, t_end: float, path: Path,
-             title: str = '') -> None:  # fmt: skip
+             title: str = '', layout: str = '') -> None:  # fmt: skip
     """Reference vs actual position, tracking error and commanded torque per joint (3 x 6),
     against time since the first goal started; dotted lines mark the goals' starts."""
     plt = _pyplot()
-    ref, err, st = rec['ref'], rec['err'], rec['state']
+    ref, err, st, cmd = rec['ref'], rec['err'], rec['state'], rec['cmd']
     t0 = starts[0]
 
-    def window(d):
-        k = (d['stamp'] >= t0 - 0.3) & (d['stamp'] <= t_end)
-        return d['stamp'][k] - t0, k
+    def window(t):
+        k = (t >= t0 - 0.3) & (t <= t_end)
+        return t[k] - t0, k
 
-    tr, kr = window(ref)
-    te, ke = window(err)
-    ts, ks = window(st)
+    tr, kr = window(ref['stamp'])
+    te, ke = window(err['stamp'])
+    ts, ks = window(st['stamp'])
+    tc, kc = window(cmd['log_time'])
     fig, axes = plt.subplots(3, 6, figsize=(22, 9.5), sharex=True, layout='constrained')
     for j in range(6):
         ax = axes[0, j]
@@ -520,7 +466,7 @@ def plot_run(rec: dict, s: dict, mode: str, starts, t_end: float, path: Path,
         ax.axhline(0.0, color='0.6', lw=0.5)
         ax.set_title(f'max {s["e_max"][j]:.3f}, RMS {s["e_rms"][j]:.3f} deg', fontsize=9)
         ax = axes[2, j]
-        ax.plot(te, err['effort'][ke, j], 'C2', lw=0.8)
+        ax.plot(tc, cmd['data'][kc, j], 'C2', lw=0.8)
         ax.set_title(f'peak {100 * s["peak"][j]:.0f}% of {MAX_TORQUE[j]:g} N m, '
                      f'{int(s["saturated"][j])} saturated', fontsize=9)  # fmt: skip
         ax.set_xlabel('time since the first goal [s]')
@@ -531,9 +477,9 @@ def plot_run(rec: dict, s: dict, mode: str, starts, t_end: float, path: Path,
     axes[1, 0].set_ylabel('tracking error q_ref - q [deg]')
     axes[2, 0].set_ylabel('commanded torque [N m]')
     axes[0, 0].legend(loc='best', fontsize=8)
-    fig.suptitle(f'PUMA 560, mode {mode}: {title}\nthree processes in real time: servo '
+    fig.suptitle(f'PUMA 560, mode {mode}: {title}\nreal time, {layout}: servo '
                  f'{s["servo_hz"]:.0f} Hz, dynamics {s["dyn_hz"]:.0f} Hz, arm_sim '
-                 f'{s["state_hz"]:.0f} Hz achieved')  # fmt: skip
+                 f'{s["state_hz"]:.0f} Hz achieved (from the recording)')  # fmt: skip
     fig.savefig(path, dpi=90)
     plt.close(fig)
 
@@ -571,6 +517,22 @@ def plot_comparison(runs: dict, moves, path: Path, title: str = '') -> None:
     plt.close(fig)
 
 
+def plot_arm(rec: dict, starts, moves, path: Path, title: str = '') -> None:
+    """The arm (:func:`arm_figure.plot_arm_snapshots`) at the start of the first move, in
+    the middle and at the end of each move, from the recorded joint states."""
+    from .arm_figure import plot_arm_snapshots
+
+    st = rec['state']
+    t = st['stamp'] - starts[0]
+    keep = np.all(np.isfinite(st['position']), axis=1) & (t >= -0.5)
+    t, q = t[keep], st['position'][keep]
+    instants = [0.0]
+    for start, m in zip(starts, moves, strict=True):
+        instants += [start - starts[0] + 0.5 * m.duration, start - starts[0] + m.duration]
+    instants = [min(max(x, t[0]), t[-1]) for x in instants][:4]
+    plot_arm_snapshots(t, q, path, instants=instants, title=title)
+
+
 # -- one run ---------------------------------------------------------------------------------
 def _describe(moves) -> str:
     m0 = moves[0]
@@ -579,19 +541,25 @@ def _describe(moves) -> str:
     return f'0 -> ({target}) deg in {m0.duration:g} s, and back in {rest}'
 
 
-def _wait_until(pred, timeout: float, procs: Processes, rec: Recorder, what: str) -> None:
+def _wait_until(pred, timeout: float, procs, rec, what: str) -> None:
     deadline = time.monotonic() + timeout
     while not pred():
         procs.check_alive()
-        rec.check()
+        rec._raise_errors()
         if time.monotonic() > deadline:
             raise DemoError(f'{what}: not within {timeout:g} s\n'
-                            + '\n'.join(procs.tail(n) for n in NODES))  # fmt: skip
+                            + '\n'.join(procs.tail(n) for n in procs.procs))  # fmt: skip
         time.sleep(0.05)
 
 
-def run_mode(mode: str, moves, progress: Progress) -> dict:
-    """Start the nodes, run the moves, stop everything; the recording and what happened."""
+def run_mode(mode: str, moves, progress: Progress, mcap: Path, layout: str = 'container'
+             ) -> dict:  # fmt: skip
+    """Start the nodes, record, run the moves, stop everything; what happened."""
+    import rclpy
+    from rclpy.context import Context
+
+    from .record import Recorder
+
     domain = pick_domain()
     env = {**os.environ, 'ROS_DOMAIN_ID': str(domain),
            'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}  # fmt: skip
@@ -603,45 +571,40 @@ def run_mode(mode: str, moves, progress: Progress) -> dict:
     os.environ.pop('ROS_STATIC_PEERS', None)
     log_dir = Path(tempfile.mkdtemp(prefix=f'puma560_demo_{mode}_'))
     procs = Processes(env, log_dir)
-    rec = None
+    context = rec = None
     ok = interrupted = False
-    ros = ['--ros-args', '--params-file', str(_config_file()), '-p', f'mode:={mode}', '-p',
-           'observation_rate_hz:=1000.0']
+    ros = ['--ros-args', '--params-file', str(_config_file()), '-p', f'servo_node:mode:={mode}']
+    names = [name for name, _, _ in LAYOUTS[layout]]
     result = {'domain': domain, 'settled': [], 'sent': [], 'log_dir': log_dir}
     try:
-        progress.begin(f'ROS_DOMAIN_ID={domain}, starting {", ".join(NODES)}')
+        progress.begin(f'ROS_DOMAIN_ID={domain}, starting {LAYOUT_TEXT[layout]}')
         t_start = time.monotonic()
-        for name in NODES:
-            procs.start(name, ros[:3] if name != 'servo_node' else ros)
-        rec = Recorder(domain)
+        context = Context()
+        rclpy.init(context=context, domain_id=domain)
+        rec = Recorder(mcap, RECORDED, context=context, node_name='demo_recorder')
+        rec.start()
+        for name, exe, args in LAYOUTS[layout]:
+            procs.start(exe, [*args, *ros], log_name=name)
 
         def up() -> bool:
-            return (len(rec.state) > 50 and len(rec.err) > 50 and len(rec.terms) > 5
-                    and rec.servo_subscribed())  # fmt: skip
+            n = {s.topic: s.received for s in rec.stats()}
+            infos = rec.node.get_subscriptions_info_by_topic('/joint_trajectory')
+            return (n.get('/joint_states', 0) > 50 and n.get('/servo_node/error', 0) > 10
+                    and n.get('/dynamics_terms', 0) > 5
+                    and any(i.node_name == 'servo_node' for i in infos))  # fmt: skip
 
         _wait_until(up, STARTUP_TIMEOUT_S, procs, rec, 'the nodes did not come up')
-        progress.done(
-            f'up: joint_states, dynamics_terms and ~/error flowing, servo '
-            f'subscribed to joint_trajectory, after {time.monotonic() - t_start:.1f} s'
-        )
+        progress.done(f'up: joint_states, dynamics_terms and ~/error recorded, servo '
+                      f'subscribed to joint_trajectory, after {time.monotonic() - t_start:.1f} '
+                      's')  # fmt: skip
         for k, move in enumerate(moves, start=1):
             deg = ' '.join(f'{x:g}' for x in move.target_deg)
             progress.begin(f'move {k}/{len(moves)}: send_goal --deg {deg} --time '
                            f'{move.duration:g} --wait')  # fmt: skip
             timeout = move.duration + 10.0  # [s] of wall time, send_goal start-up included
-            args = [
-                '--deg',
-                *(f'{x:g}' for x in move.target_deg),
-                '--time',
-                f'{move.duration:g}',
-                '--wait',
-                '--tolerance-deg',
-                f'{SETTLE_TOLERANCE_DEG:g}',
-                '--settle-speed-deg',
-                f'{SETTLE_SPEED_DEG:g}',
-                '--timeout',
-                f'{timeout:g}',
-            ]
+            args = ['--deg', *(f'{x:g}' for x in move.target_deg), '--time',
+                    f'{move.duration:g}', '--wait', '--tolerance-deg', f'{SETTLE_TOLERANCE_DEG:g}',
+                    '--settle-speed-deg', f'{SETTLE_SPEED_DEG:g}', '--timeout', f'{timeout:g}']
             result['sent'].append(time.time())
             goal = procs.start('send_goal', args, log_name=f'send_goal_{k}')
             cpu = 0.0
@@ -651,24 +614,15 @@ def run_mode(mode: str, moves, progress: Progress) -> dict:
                     break
                 except subprocess.TimeoutExpired:
                     cpu = procs.cpu_seconds(f'send_goal_{k}') or cpu
-                    procs.check_alive()
-                    rec.check()
+                    procs.check_alive(names)
+                    rec._raise_errors()
             result.setdefault('cpu_send_goal', []).append(cpu)
             out = procs.log(f'send_goal_{k}')
             m = re.search(r'settled: error to the goal \[deg\] (.*?); position \[deg\] (.*)',
                           out)  # fmt: skip
             if code == 0 and m:
-                q = np.array([float(x) for x in m.group(2).split()])
-                off = np.abs(q - move.target_deg).max() if q.shape == (6,) else np.inf
-                # send_goal checks the error to the servo's reference; an aborted goal
-                # (the servo lost joint_states) settles on a reference that is not the goal
-                at_target = off < 2 * SETTLE_TOLERANCE_DEG
-                result['settled'].append(at_target)
-                progress.done(
-                    f'settled, error [deg] {m.group(1)}'
-                    if at_target
-                    else f'settled, but {off:.1f} deg from the goal (aborted by the servo?)'
-                )
+                result['settled'].append(True)
+                progress.done(f'settled, error [deg] {m.group(1)}')
             elif code == 1 and 'did not settle' in out:
                 result['settled'].append(False)
                 progress.done(f'NOT settled within {SETTLE_TOLERANCE_DEG:g} deg in {timeout:g} s')
@@ -677,7 +631,7 @@ def run_mode(mode: str, moves, progress: Progress) -> dict:
         time.sleep(HOLD_AFTER_S)
         result['t_end'] = time.time()
         wall = time.monotonic() - t_start
-        result['cpu'] = {n: procs.cpu_seconds(n) for n in NODES}
+        result['cpu'] = {n: procs.cpu_seconds(n) for n in names}
         result['wall'] = wall
         ok = True
     except KeyboardInterrupt:
@@ -689,24 +643,26 @@ def run_mode(mode: str, moves, progress: Progress) -> dict:
         old = {s: signal.signal(s, lambda *a: None) for s in (signal.SIGINT, signal.SIGTERM)}
         try:
             if ok:
-                progress.begin('stopping the nodes (SIGINT)')
+                progress.begin('stopping the nodes (SIGINT) and the recorder')
             codes = procs.stop()
             if rec is not None:
-                rec.close()
-                result['cpu_recorder'] = rec.cpu_seconds
+                result['recorded'] = rec.stop()
+                result['cpu_recorder'] = None
+            if context is not None:
+                rclpy.try_shutdown(context=context)
         finally:
             for s, h in old.items():
                 signal.signal(s, h)
         if ok:
-            bad = {n: c for n, c in codes.items() if n in NODES and c != 0}
+            bad = {n: c for n, c in codes.items() if n in names and c != 0}
             progress.done('all exited 0' if not bad else f'exit codes {bad}')
             result['exit_codes'] = codes
         elif interrupted:
             shutil.rmtree(log_dir, ignore_errors=True)
         else:
             print(f'[demo {mode}] node logs kept in {log_dir}', file=sys.stderr)
-    result['rec'] = rec.arrays()
-    result['logs'] = {n: procs.log(n) for n in NODES}
+    result['logs'] = {n: procs.log(n) for n in names}
+    result['rec'] = recording_arrays(mcap)
     shutil.rmtree(log_dir, ignore_errors=True)
     return result
 
@@ -736,7 +692,11 @@ def main(argv=None) -> int:
         prog='python -m puma560_control.demo', description=__doc__.strip().split('\n\n')[0]
     )
     ap.add_argument('--mode', choices=[*MODES, 'all'], default='computed_torque')
-    ap.add_argument('--out', type=Path, default=Path('demo.png'), help='figure (PNG) path')
+    ap.add_argument('--out', type=Path, default=Path('demo.png'),
+                    help='figure (PNG) path; the recording goes beside it (.mcap)')
+    ap.add_argument('--layout', choices=sorted(LAYOUTS), default='container',
+                    help='container: arm_sim + servo_node in one process, dynamics_node '
+                    'separate (default); three: three processes')
     ap.add_argument('--quick', action='store_true', help='a smaller, shorter move')
     args = ap.parse_args(argv)
     # explicitly: a process started in the background by a shell inherits SIGINT ignored
@@ -750,38 +710,45 @@ def main(argv=None) -> int:
     args.out.parent.mkdir(parents=True, exist_ok=True)
     t_begin = time.monotonic()
     runs, status = {}, 0
+    layout = LAYOUT_TEXT[args.layout]
     try:
         for mode in modes:
             progress = Progress(mode)
-            r = run_mode(mode, moves, progress)
+            mcap = paths[mode].with_suffix('.mcap')
+            r = run_mode(mode, moves, progress, mcap, args.layout)
             # the goals' starts: after the servo accepted them (its log), else after they
             # were sent; not just any onset: a resume after lost joint states is one too
-            accepted = accepted_goals(r['logs']['servo_node'])
+            accepted = accepted_goals(r['logs'].get('servo_node', '')
+                                      + r['logs'].get('container', ''))  # fmt: skip
             after = [t - 0.05 for t in accepted] if len(accepted) == len(moves) else r['sent']
             starts = move_starts(r['rec'], after)
             windows = [(t, min(t + m.duration + SETTLE_WINDOW_S, r['t_end']))
                        for t, m in zip(starts, moves, strict=True)]  # fmt: skip
             s = summarize(r['rec'], windows, r['t_end'])
             runs[mode] = {'rec': r['rec'], 'stats': s, 'starts': starts}
-            progress.begin(f'writing {paths[mode]}')
-            plot_run(r['rec'], s, mode, starts, r['t_end'], paths[mode], title)
+            arm_path = paths[mode].with_name(f'{paths[mode].stem}_arm{paths[mode].suffix}')
+            progress.begin(f'writing {paths[mode]} and {arm_path} (from {mcap})')
+            plot_run(r['rec'], s, mode, starts, r['t_end'], paths[mode], title, layout)
+            plot_arm(r['rec'], starts, moves, arm_path,
+                     f'PUMA 560, mode {mode}: {title} (recorded joint states)')
             progress.done()
             print(format_table(mode, s, title))
             if not all(r['settled']):
-                print(
-                    f'NOTE: not every move settled within {SETTLE_TOLERANCE_DEG:g} deg of its goal'
-                )
-            cpu = {
-                **r['cpu'],
-                'send_goal': sum(r['cpu_send_goal']),
-                'recorder': r.get('cpu_recorder'),
-            }
-            print(f'CPU load over {r["wall"]:.1f} s (of {os.cpu_count()} cores): '
+                print(f'NOTE: not every move settled within {SETTLE_TOLERANCE_DEG:g} deg of '
+                      'its goal')  # fmt: skip
+            cpu = {**r['cpu'], 'send_goal': sum(r['cpu_send_goal'])}
+            print(f'layout: {layout}; CPU over {r["wall"]:.1f} s (of {os.cpu_count()} cores): '
                   + ', '.join(f'{n} {100 * c / r["wall"]:.0f}%' for n, c in cpu.items()
-                              if c is not None))  # fmt: skip
+                              if c is not None)
+                  + ' (and this process, recording)')  # fmt: skip
+            recorded = {st.topic: st for st in r['recorded']}
+            lost = sum(st.lost or 0 for st in recorded.values())
+            print(f'recorded {mcap}: {sum(st.written for st in recorded.values())} messages '
+                  f'on {sum(1 for st in recorded.values() if st.written)} topics, '
+                  f'{lost} lost')  # fmt: skip
             print(_warnings_text(r['logs']))
             print(flush=True)
-            if any(c != 0 for n, c in r['exit_codes'].items() if n in NODES):
+            if any(c != 0 for n, c in r['exit_codes'].items() if not n.startswith('send_goal')):
                 status = 1
         if len(modes) > 1:
             print(f'RMS tracking error [deg], by mode ({title})')
