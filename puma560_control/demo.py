@@ -518,18 +518,18 @@ def plot_comparison(runs: dict, moves, path: Path, title: str = '') -> None:
 
 
 def plot_arm(rec: dict, starts, moves, path: Path, title: str = '') -> None:
-    """The arm (:func:`arm_figure.plot_arm_snapshots`) at the start of the first move, in
-    the middle and at the end of each move, from the recorded joint states."""
+    """The arm (:func:`arm_figure.plot_arm_snapshots`) at the start, middle and end of the
+    first move and at the end of the last, from the recorded joint states."""
     from .arm_figure import plot_arm_snapshots
 
     st = rec['state']
     t = st['stamp'] - starts[0]
     keep = np.all(np.isfinite(st['position']), axis=1) & (t >= -0.5)
     t, q = t[keep], st['position'][keep]
-    instants = [0.0]
-    for start, m in zip(starts, moves, strict=True):
-        instants += [start - starts[0] + 0.5 * m.duration, start - starts[0] + m.duration]
-    instants = [min(max(x, t[0]), t[-1]) for x in instants][:4]
+    first = moves[0].duration
+    instants = [0.0, 0.5 * first, first]  # the first move's start, middle and end ...
+    instants += [starts[-1] - starts[0] + moves[-1].duration]  # ... and the last one's end
+    instants = [min(max(x, t[0]), t[-1]) for x in instants]
     plot_arm_snapshots(t, q, path, instants=instants, title=title)
 
 
@@ -558,7 +558,7 @@ def run_mode(mode: str, moves, progress: Progress, mcap: Path, layout: str = 'co
     import rclpy
     from rclpy.context import Context
 
-    from .record import Recorder
+    from .record import DEFAULT_TYPES, Recorder
 
     domain = pick_domain()
     env = {**os.environ, 'ROS_DOMAIN_ID': str(domain),
@@ -581,7 +581,8 @@ def run_mode(mode: str, moves, progress: Progress, mcap: Path, layout: str = 'co
         t_start = time.monotonic()
         context = Context()
         rclpy.init(context=context, domain_id=domain)
-        rec = Recorder(mcap, RECORDED, context=context, node_name='demo_recorder')
+        rec = Recorder(mcap, RECORDED, context=context, node_name='demo_recorder',
+                       types=DEFAULT_TYPES)  # goals subscribed at once: none missed
         rec.start()
         for name, exe, args in LAYOUTS[layout]:
             procs.start(exe, [*args, *ros], log_name=name)

@@ -1,6 +1,7 @@
 """
-``python -m puma560_control.demo --quick``: the three nodes as processes, a small move and
-back, the table and the figure. Plus the demo's statistics on synthetic recordings (no ROS).
+``python -m puma560_control.demo --quick``: the nodes as processes (the container layout), a
+small move and back, the table, the figures and the MCAP recording they were made from.
+Plus the demo's statistics on synthetic recordings (no ROS).
 """
 
 import math
@@ -17,17 +18,20 @@ from puma560_control.dac import DAC
 from puma560_control.demo import (
     QUICK,
     accepted_goals,
+    diagnostics_series,
     format_table,
     move_starts,
+    plot_arm,
     plot_comparison,
     plot_run,
     summarize,
 )
+from puma560_control.recording import read_recording
 from puma560_dynamics.parameters import MAX_TORQUE
 
 ROOT = Path(__file__).resolve().parents[1]
 ROW = re.compile(r'^joint_([1-6])\s+(\S+)\s+(\S+)\s+(\S+)\s+(\d+)\s*$', re.M)
-SERVO = re.compile(r'^servo rate\s+(\S+) Hz\s+\(~/error', re.M)
+SERVO = re.compile(r'^servo rate\s+(\S+) Hz\s+\(its /diagnostics', re.M)
 DYNAMICS = re.compile(r'^dynamics rate\s+(\S+) Hz', re.M)
 
 
@@ -66,22 +70,41 @@ def test_quick_demo_prints_the_table_and_draws(tmp_path):
     assert servo_hz > 50.0, text
     assert float(DYNAMICS.search(r.stdout).group(1)) > 0.0, text
     assert out.exists() and out.stat().st_size > 10_000
+    assert (tmp_path / 'd_arm.png').stat().st_size > 10_000
     assert 'move 2/2' in r.stderr  # progress was shown
     assert 'all exited 0' in r.stderr
+    # the recording the numbers come from: complete, every message decodable
+    rec = read_recording(tmp_path / 'd.mcap')
+    for topic in ('/joint_states', '/effort_commands', '/dynamics_terms', '/servo_node/error',
+                  '/servo_node/reference', '/joint_trajectory', '/robot_description',
+                  '/diagnostics'):  # fmt: skip
+        assert rec[topic].messages, topic
+    assert len(rec['/joint_trajectory'].messages) == 2  # the two goals
+    assert '<robot name="puma560"' in rec['/robot_description'].messages[0].data
+    assert re.search(r'recorded .*d\.mcap: \d+ messages on \d+ topics, 0 lost', r.stdout), text
 
 
 def synthetic_recording(n=1001, rate=1000.0, t_start=100.0):
-    """A 1 s recording at ``rate``: error e_j = 0.001 (j + 1) sin(2 pi t) rad, commands
-    at 0.5 max except joint 1, which sits at D/A code -2048 for the last 10 periods."""
+    """A 1 s recording at ``rate`` (the streams of demo.recording_arrays): error
+    e_j = 0.001 (j + 1) sin(2 pi t) rad, commands at 0.5 max except joint 1, which sits at
+    D/A code -2048 for the last 10 periods; the servo's statistics say 1000 periods per
+    second, 3 missed, p99 1.2 ms; the arm's latency p50 0.1 ms."""
     t = t_start + np.arange(n) / rate
     e = 0.001 * np.outer(np.sin(2 * np.pi * (t - t_start)), np.arange(1, 7))
     cmd = np.tile(0.5 * np.asarray(MAX_TORQUE), (n, 1))
     cmd[-10:, 0] = -2048 * DAC().lsb[0]
     zeros = np.zeros((n, 6))
-    stream = {'recv': t + 0.002, 'stamp': t, 'position': e, 'velocity': zeros, 'effort': cmd}
+    stream = {'log_time': t + 0.002, 'stamp': t, 'position': e, 'velocity': zeros,
+              'effort': cmd}
     state = {**stream, 'position': zeros, 'effort': cmd}
-    terms = {'recv': t[::4] + 0.001, 'stamp': t[::4]}
-    return {'err': stream, 'ref': stream, 'state': state, 'terms': terms}
+    terms = {'log_time': t[::4] + 0.001, 'data': np.tile(t[::4, None], (1, 175))}
+    seconds = t_start + np.arange(1, 3)  # two 1 s windows, received at their end
+    diag = {'servo_node': {'log_time': seconds, 'periods': np.full(2, 1000.0),
+                           'window_s': np.ones(2), 'missed': np.full(2, 3.0),
+                           'period_p99_us': np.full(2, 1200.0)},
+            'arm_sim': {'log_time': seconds, 'latency_p50_us': np.full(2, 100.0)}}
+    return {'err': stream, 'ref': stream, 'state': state, 'cmd': {'log_time': t,
+            'data': cmd}, 'terms': terms, 'diag': diag}  # fmt: skip
 
 
 def test_summarize_on_a_synthetic_recording():
@@ -93,10 +116,11 @@ def test_summarize_on_a_synthetic_recording():
     np.testing.assert_allclose(s['e_rms'], amp / np.sqrt(2), rtol=1e-3)
     np.testing.assert_allclose(s['peak'], [1.0, 0.5, 0.5, 0.5, 0.5, 0.5], rtol=1e-12)
     assert s['saturated'].tolist() == [10, 0, 0, 0, 0, 0]
-    assert s['servo_hz'] == pytest.approx(1000.0, rel=1e-6)
-    assert s['servo_p50_ms'] == pytest.approx(1.0, rel=1e-6)
+    assert s['cmd_hz'] == pytest.approx(1000.0, rel=1e-6)  # effort_commands received
+    assert s['servo_hz'] == pytest.approx(1000.0, rel=1e-12)  # the servo's own statistics
+    assert s['servo_missed'] == 3 and s['servo_p99_ms'] == pytest.approx(1.2)
     assert s['dyn_hz'] == pytest.approx(250.0, rel=1e-6)
-    assert s['latency_ms'] == pytest.approx(2.0, rel=1e-6)
+    assert s['latency_ms'] == pytest.approx(0.1)
     table = format_table('computed_torque', s)
     assert len(ROW.findall(table)) == 6
     assert float(SERVO.search(table).group(1)) == pytest.approx(1000.0, abs=0.1)
@@ -109,8 +133,8 @@ def test_summarize_counts_only_the_windows():
     assert s['moves_s'] == pytest.approx(0.5)
     # |sin| peaks at 0.25 s, inside the first window
     np.testing.assert_allclose(s['e_max'], np.rad2deg(0.001 * np.arange(1, 7)), rtol=1e-5)
-    # rates over the whole run, from the first window's start: receive times 100.002 ...
-    assert s['servo_n'] == 999
+    # rates over the whole run, from the first window's start: receive times 100.0 ...
+    assert s['cmd_n'] == 1001
 
 
 def test_move_starts_finds_each_goals_onset():
@@ -139,5 +163,21 @@ def test_figures_from_a_synthetic_recording(tmp_path):
     plot_run(rec, s, 'pd', [100.0, 100.5], 101.0, tmp_path / 'run.png', 'synthetic')
     runs = {m: {'rec': rec, 'stats': s, 'starts': [100.0, 100.5]} for m in ('pd', 'pd_gravity')}
     plot_comparison(runs, QUICK, tmp_path / 'cmp.png', 'synthetic')
-    for name in ('run.png', 'cmp.png'):
+    plot_arm(rec, [100.0, 100.5], QUICK, tmp_path / 'arm.png', 'synthetic')
+    for name in ('run.png', 'cmp.png', 'arm.png'):
         assert (tmp_path / name).stat().st_size > 10_000
+
+
+def test_diagnostics_series_from_messages():
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+    def msg(periods):
+        return DiagnosticArray(status=[
+            DiagnosticStatus(name='servo_node: loop', values=[
+                KeyValue(key='periods', value=str(periods)), KeyValue(key='note', value='x')]),
+            DiagnosticStatus(name='arm_sim: loop', values=[KeyValue(key='rate_hz', value='9')])])
+
+    d = diagnostics_series([msg(990), msg(1000)], [1.0, 2.0])
+    np.testing.assert_array_equal(d['servo_node']['periods'], [990.0, 1000.0])
+    np.testing.assert_array_equal(d['servo_node']['log_time'], [1.0, 2.0])
+    assert 'note' not in d['servo_node'] and d['arm_sim']['rate_hz'].tolist() == [9.0, 9.0]
