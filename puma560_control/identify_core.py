@@ -1,0 +1,341 @@
+"""
+The ROS-free core of ``identify`` (:mod:`puma560_control.identify`): the excitation as
+trajectory goals, the recording of joint states as arrays, the signal path to the fit, the
+printed table, and the static poses and message fields of the payload estimate.
+
+    exc = default_excitation()                       # optimised Fourier series, in limits
+    positions, velocities, accelerations, times = excitation_goal(exc)   # one period
+    rec = Recording()
+    rec.accept(msg)                                  # every joint_states message
+    fit = identify(rec)                              # puma560_dynamics.identification.Fit
+    print(constants_table(fit, truth=lumped_constants(MEASURED)))
+
+What ``joint_states`` carries here (:mod:`puma560_control.arm_sim`): position [rad],
+velocity [rad/s], and as effort the motor torque actually applied [N m], the command held
+over the period *before* the stamp. :func:`samples` therefore centres the effort on the
+stamp (the mean of the torques held before and after it) before filtering; a sensor that
+measures torque at the stamp passes ``effort_held=False``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from puma560_dynamics import Constants
+from puma560_dynamics.identification import (
+    DEFAULT_CUTOFF_HZ,
+    Excitation,
+    Fit,
+    PayloadEstimate,
+    Prior,
+    base_parameters,
+    differentiate,
+    excitation,
+    filtered_regressor,
+    fit_regressor,
+)
+from puma560_dynamics.parameters import TABLE_A3
+
+from .trajectory import PUMA560_LIMITS, JointLimits
+from .validation import joint_index, real_vector
+
+__all__ = [
+    'JOINT_NAMES',
+    'PAYLOAD_POSES_DEG',
+    'default_excitation',
+    'excitation_goal',
+    'Recording',
+    'samples',
+    'identify',
+    'prediction_error',
+    'constants_table',
+    'static_pose',
+    'inertia_fields',
+    'payload_from_inertia',
+]
+
+# arm_sim's joint names (arm_sim.JOINT_NAMES; not imported: that module needs rclpy)
+JOINT_NAMES = [f'joint_{i}' for i in range(1, 7)]
+
+POINT_DT = 0.01  # [s] between the points of an excitation goal (1000 points = 10 s)
+
+# Static poses for the payload estimate [deg]: the wrist centre off the joint-2 axis, and
+# z6 tilted from the vertical in several directions (cond([G_m, 0.1 G_mrz]) ~ 13, see
+# puma560_dynamics.identification.estimate_payload).
+PAYLOAD_POSES_DEG = (
+    (0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+    (0.0, -30.0, 120.0, 0.0, 45.0, 0.0),
+    (0.0, -45.0, 90.0, 90.0, 60.0, 0.0),
+    (0.0, 10.0, 60.0, 0.0, -45.0, 0.0),
+    (30.0, -20.0, 150.0, -45.0, 30.0, 0.0),
+)
+
+
+def default_excitation(limits: JointLimits = PUMA560_LIMITS, period: float = 10.0,
+                       harmonics: int = 5, seed: int = 0, evaluations: int = 1000,
+                       margin: float = 0.9) -> Excitation:  # fmt: skip
+    """
+    :func:`puma560_dynamics.identification.excitation` inside ``limits`` (the servo's: a
+    :class:`JointLimits`, radians), ``margin`` of them used, optimised with a budget of
+    ``evaluations`` condition numbers (0: the seeded random start). period [s] <= 10
+    keeps one period within a 1000-point goal at :data:`POINT_DT`.
+    """
+    if not isinstance(limits, JointLimits):
+        raise ValueError(f'limits must be a JointLimits, got {type(limits).__name__}')
+    return excitation(limits.position_min, limits.position_max, limits.velocity,
+                      limits.acceleration, limits.jerk, period=period, harmonics=harmonics,
+                      margin=margin, seed=seed, max_evaluations=evaluations)  # fmt: skip
+
+
+def excitation_goal(exc: Excitation, point_dt: float = POINT_DT):
+    """
+    One period of ``exc`` as goal points: positions, velocities, accelerations (K, 6)
+    [rad, rad/s, rad/s^2] and times_from_start (K,) [s] at point_dt, ..., period. The
+    period starts and ends at rest at exc.q0, so goals can be chained period by period.
+    """
+    k = int(round(exc.period / point_dt))
+    if k < 1 or not math.isclose(k * point_dt, exc.period, rel_tol=1e-9):
+        raise ValueError(f'period {exc.period} s is not a multiple of point_dt {point_dt} s')
+    times = np.arange(1, k + 1) * point_dt
+    q, qd, qdd = exc.sample(times)
+    qd[-1] = 0.0  # exactly at rest at the end (rounding)
+    qdd[-1] = 0.0
+    return q, qd, qdd, times
+
+
+class Recording:
+    """
+    Joint states as arrays: ``accept(msg)`` takes a JointState-like message (``name``,
+    ``position``, ``velocity``, ``effort``, ``header.stamp``), names in any order, mapped to
+    ``joint_names``; a malformed one, or one not newer than the last, is skipped and
+    counted (``skipped``). ``arrays()`` -> t (N,) [s], q (N, 6) [rad], qd (N, 6) [rad/s],
+    effort (N, 6) [N m].
+    """
+
+    def __init__(self, joint_names: Sequence[str] = JOINT_NAMES):
+        self.names = list(joint_names)
+        self._rows: list[tuple] = []
+        self.skipped = 0
+        self.enabled = True
+
+    def __len__(self) -> int:
+        return len(self._rows)
+
+    def accept(self, msg) -> bool:
+        """Record msg (if enabled); True if it was kept."""
+        if not self.enabled:
+            return False
+        try:
+            perm = joint_index(list(msg.name), self.names)
+            n = len(perm)
+            q = real_vector(msg.position, 'position', n)[perm]
+            qd = real_vector(msg.velocity, 'velocity', n)[perm]
+            tau = real_vector(msg.effort, 'effort', n)[perm]
+            t = int(msg.header.stamp.sec) + 1e-9 * int(msg.header.stamp.nanosec)
+        except (ValueError, AttributeError, TypeError):
+            self.skipped += 1
+            return False
+        if self._rows and t <= self._rows[-1][0]:
+            self.skipped += 1
+            return False
+        self._rows.append((t, q, qd, tau))
+        return True
+
+    def add(self, t: float, q, qd, effort) -> None:
+        """Record one sample given as arrays (for a simulator without messages)."""
+        self._rows.append((float(t), np.asarray(q, float), np.asarray(qd, float),
+                           np.asarray(effort, float)))  # fmt: skip
+
+    def clear(self) -> None:
+        self._rows.clear()
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        if not self._rows:
+            return {'t': np.empty(0), 'q': np.empty((0, 6)), 'qd': np.empty((0, 6)),
+                    'effort': np.empty((0, 6))}  # fmt: skip
+        t, q, qd, tau = zip(*self._rows, strict=True)
+        return {'t': np.array(t), 'q': np.array(q), 'qd': np.array(qd),
+                'effort': np.array(tau)}  # fmt: skip
+
+
+def _as_arrays(rec) -> dict[str, np.ndarray]:
+    return rec.arrays() if isinstance(rec, Recording) else rec
+
+
+def samples(rec, cutoff_hz: float = DEFAULT_CUTOFF_HZ, decimate: int = 10,
+            trim_s: float = 0.1, effort_held: bool = True, friction: bool = True,
+            measured_velocity: bool = False) -> dict:  # fmt: skip
+    """
+    The fit's inputs from a recording (a :class:`Recording` or its ``arrays()``).
+
+    The stream is put on a uniform grid at its median period (linear interpolation over
+    gaps: lost messages), the effort centred on the stamps if ``effort_held`` (module
+    docstring); then the regressor by parallel filtering
+    (:func:`~puma560_dynamics.identification.filtered_regressor`: the model on the raw
+    signals, its columns and the torque low-passed alike at ``cutoff_hz`` [Hz], zero
+    phase; qd from the measured velocity instead of differences of q with
+    ``measured_velocity``), ``trim_s`` [s] dropped at both ends (the filter's edge
+    transients), every ``decimate``-th sample kept.
+
+    Returns t (M,) [s], Y (M, 6, P), tau (M, 6) [N m] (filtered), and the filtered states
+    q, qd, qdd (M, 6) [rad, rad/s, rad/s^2] of
+    :func:`~puma560_dynamics.identification.differentiate` (for plots and
+    ``Fit.predict``), 'gaps' (samples interpolated) and 'friction' (Y has its columns).
+    """
+    a = _as_arrays(rec)
+    t = np.asarray(a['t'], dtype=float)
+    if t.shape[0] < 100:
+        raise ValueError(f'{t.shape[0]} joint states recorded: too few to identify from')
+    dt = float(np.median(np.diff(t)))
+    n = int(round((t[-1] - t[0]) / dt)) + 1
+    grid = t[0] + dt * np.arange(n)
+    gaps = n - t.shape[0]
+
+    def on_grid(x):
+        if gaps == 0 and np.allclose(t, grid, atol=1e-6 * dt):
+            return np.array(x, dtype=float)
+        return np.stack([np.interp(grid, t, x[:, j]) for j in range(x.shape[1])], axis=1)
+
+    q, qd_m, tau = on_grid(a['q']), on_grid(a['qd']), on_grid(a['effort'])
+    if effort_held:
+        tau[:-1] = 0.5 * (tau[:-1] + tau[1:])
+    k = int(round(trim_s / dt))
+    if n - 2 * k < 10 * decimate:
+        raise ValueError(f'the recording ({n * dt:.3g} s) is too short for trim_s = {trim_s} s')
+    Y, tau_f, keep = filtered_regressor(q, dt, tau, cutoff_hz, decimate=decimate, trim=k,
+                                        friction=friction,
+                                        qd=qd_m if measured_velocity else None)  # fmt: skip
+    qf, qd, qdd = differentiate(q, dt, cutoff_hz)
+    return {'t': grid[keep], 'Y': Y, 'tau': tau_f, 'q': qf[keep], 'qd': qd[keep],
+            'qdd': qdd[keep], 'gaps': gaps, 'friction': friction}  # fmt: skip
+
+
+def identify(rec, friction: bool = True, prior: Prior | None = None,
+             cutoff_hz: float = DEFAULT_CUTOFF_HZ, decimate: int = 10,
+             effort_held: bool = True) -> Fit:  # fmt: skip
+    """:func:`samples` of the recording, then
+    :func:`puma560_dynamics.identification.fit_regressor` (full model)."""
+    s = samples(rec, cutoff_hz=cutoff_hz, decimate=decimate, effort_held=effort_held,
+                friction=friction)  # fmt: skip
+    return fit_regressor(s['Y'], s['tau'], friction=friction, prior=prior)
+
+
+def prediction_error(fit_result: Fit, s: dict) -> dict[str, np.ndarray]:
+    """
+    How well a fit predicts the torques of :func:`samples` ``s`` (a motion it may not have
+    seen), on the filtered equations (s['Y'] @ values against s['tau']): 'rms' (6,) [N m]
+    per joint, 'relative' (6,) that over the joint's RMS torque, 'overall' () the RMS over
+    all joints over the RMS torque.
+    """
+    if s['Y'].shape[-1] != fit_result.values.shape[0]:
+        raise ValueError('the samples and the fit differ in friction columns')
+    e = s['Y'] @ fit_result.values - s['tau']
+    rms = np.sqrt(np.mean(e**2, axis=0))
+    ref = np.sqrt(np.mean(s['tau'] ** 2, axis=0))
+    return {'rms': rms, 'relative': rms / np.maximum(ref, 1e-12),
+            'overall': np.float64(np.sqrt(np.mean(e**2)) / np.sqrt(np.mean(s['tau'] ** 2)))}
+
+
+def _g(x: float) -> str:
+    return f'{x:.4g}'
+
+
+def constants_table(fit_result: Fit, truth: Constants | None = None,
+                    truth_friction=None) -> str:  # fmt: skip
+    """
+    The identified constants as a plain-text table: name, identified +- sigma, Table A3 as
+    printed, the true value (``truth``, e.g. the simulator's ``lumped_constants``) and the
+    error in sigmas where known; then the friction coefficients, and the identifiable
+    combinations that are not single constants (I1 + Im1, I2 + Im2), whose parts the prior
+    splits.
+    """
+    f = fit_result
+    head = f'{"constant":9s} {"identified":>12s} {"+- sigma":>10s} {"Table A3":>10s}'
+    if truth is not None:
+        head += f' {"true":>10s} {"err/sigma":>9s}'
+    lines = [head]
+    for i, name in enumerate(f.constants._fields):
+        v, s = f.constants[i], f.constants_std[i]
+        row = f'{name:9s} {_g(v):>12s} {_g(s):>10s} {_g(TABLE_A3[name]):>10s}'
+        if truth is not None:
+            row += f' {_g(truth[i]):>10s} {(v - truth[i]) / s:9.2f}'
+        lines.append(row)
+    if f.friction is not None:
+        for key, label in (('coulomb', 'Fc'), ('viscous', 'Fv')):
+            vals, sig = getattr(f.friction, key), getattr(f.friction_std, key)
+            ref = getattr(truth_friction, key) if truth_friction is not None else None
+            for j in range(6):
+                row = f'{label + str(j + 1):9s} {_g(vals[j]):>12s} {_g(sig[j]):>10s} {"-":>10s}'
+                if truth is not None:
+                    row += (f' {_g(ref[j]):>10s} {(vals[j] - ref[j]) / sig[j]:9.2f}'
+                            if ref is not None else f' {"-":>10s} {"-":>9s}')  # fmt: skip
+                lines.append(row)
+    base = base_parameters(f.variant, f.friction is not None)
+    for row, name in enumerate(base.names):
+        if ' ' not in name:
+            continue
+        w = base.matrix[row]
+        v = float(w @ f.values)
+        s = float(np.sqrt(w @ f.covariance @ w))
+        line = f'{name:9s} {_g(v):>12s} {_g(s):>10s} {_g(w[:34] @ [TABLE_A3[n] for n in f.constants._fields]):>10s}'  # noqa: E501
+        if truth is not None:
+            tv = float(w[:34] @ np.array(truth))
+            line += f' {_g(tv):>10s} {(v - tv) / s:9.2f}'
+        lines.append(line)
+    lines.append(f'condition number {f.condition_number:.3g}; residual RMS [N m] '
+                 + ' '.join(f'{x:.3g}' for x in f.residual_rms)
+                 + f'; {f.samples} samples')  # fmt: skip
+    return '\n'.join(lines)
+
+
+def static_pose(rec, t_from: float, t_to: float) -> tuple[np.ndarray, np.ndarray]:
+    """Mean q (6,) [rad] and effort (6,) [N m] of the recording's samples with stamps in
+    [t_from, t_to] [s] (the arm held at rest): inputs of
+    :func:`~puma560_dynamics.identification.estimate_payload`."""
+    a = _as_arrays(rec)
+    sel = (a['t'] >= t_from) & (a['t'] <= t_to)
+    if not sel.any():
+        raise ValueError(f'no joint state recorded in [{t_from:.3f}, {t_to:.3f}] s')
+    return a['q'][sel].mean(axis=0), a['effort'][sel].mean(axis=0)
+
+
+def inertia_fields(estimate: PayloadEstimate) -> dict:
+    """The fields of a geometry_msgs/Inertia for a payload estimate: m [kg] (clipped at 0),
+    com (0, 0, com_z) [m] in frame 6, and a zero inertia tensor about the centre of gravity
+    (static torques do not see it: a point mass)."""
+    mass = max(float(estimate.mass), 0.0)
+    return {'m': mass, 'com': (0.0, 0.0, float(estimate.com_z) if mass > 0 else 0.0),
+            'ixx': 0.0, 'ixy': 0.0, 'ixz': 0.0, 'iyy': 0.0, 'iyz': 0.0, 'izz': 0.0}
+
+
+def payload_from_inertia(msg) -> tuple[float, float, float, float]:
+    """
+    A geometry_msgs/Inertia-like message (``m``, ``com.x/y/z``, ``ixx`` ... ``izz``) as the
+    arguments of :func:`puma560_dynamics.identification.payload_constants`: (mass [kg],
+    com_z [m], inertia_xx [kg m^2], inertia_zz [kg m^2]). The explicit model represents a
+    load only with its centre of gravity on z6 and I_xx = I_yy, no products of inertia
+    (the appendix), so anything else is rejected with a ValueError naming it, as are
+    negative or non-finite values.
+    """
+    try:
+        vals = {k: float(getattr(msg, k)) for k in ('m', 'ixx', 'ixy', 'ixz', 'iyy', 'iyz',
+                                                      'izz')}  # fmt: skip
+        com = (float(msg.com.x), float(msg.com.y), float(msg.com.z))
+    except (AttributeError, TypeError, ValueError) as exc:
+        raise ValueError(f'not an Inertia message: {exc}') from None
+    if not all(math.isfinite(v) for v in (*vals.values(), *com)):
+        raise ValueError('payload values must be finite')
+    if vals['m'] < 0.0 or vals['ixx'] < 0.0 or vals['izz'] < 0.0:
+        raise ValueError('payload mass and inertias must be >= 0')
+    if com[0] != 0.0 or com[1] != 0.0:
+        raise ValueError(f'payload centre of gravity must be on the z6 axis (com.x = com.y '
+                         f'= 0), got ({com[0]:g}, {com[1]:g})')  # fmt: skip
+    if vals['ixy'] != 0.0 or vals['ixz'] != 0.0 or vals['iyz'] != 0.0:
+        raise ValueError('payload products of inertia (ixy, ixz, iyz) must be 0')
+    if not math.isclose(vals['ixx'], vals['iyy'], rel_tol=1e-9, abs_tol=1e-12):
+        raise ValueError(f'payload ixx must equal iyy, got {vals["ixx"]:g} and '
+                         f'{vals["iyy"]:g}')  # fmt: skip
+    return vals['m'], com[2], vals['ixx'], vals['izz']

@@ -1,0 +1,93 @@
+"""
+``identify`` end to end in lockstep: the CLI's main against the three nodes of
+:class:`puma560_control.harness.LockstepLoop` (the client's node on the loop's context and
+executor), identifying a perturbed plant and estimating a payload; and its failures (no
+servo, bad arguments) as clear messages and exit codes.
+"""
+
+import numpy as np
+import pytest
+from geometry_msgs.msg import Inertia
+
+from puma560_control import identify
+from puma560_control.harness import LockstepLoop
+from puma560_control.identify import PAYLOAD_QOS
+from puma560_control.plant import plant_parameters
+from puma560_dynamics import lumped_constants
+from puma560_dynamics.friction import BREAKAWAY_TORQUE
+from puma560_dynamics.identification import base_parameters, load_constants, load_friction
+
+
+def run(loop, *argv):
+    return identify.main(list(argv), context=loop.context, executor=loop.executor)
+
+
+def test_identify_cli_in_lockstep(tmp_path, capfd):
+    """One 4 s period of a (not optimised) excitation on the perturbed plant of seed 0:
+    the gravity constants and the big inertial combinations come back within 1 % (measured
+    <= 1.8e-3), the breakaway torques within 0.1 % (measured 5e-5); the printed table has
+    the combinations."""
+    out = tmp_path / 'constants.yaml'
+    with LockstepLoop(arm={'perturbation_seed': 0}) as loop:
+        rc = run(loop, '--out', str(out), '--period', '4', '--duration', '4',
+                 '--evaluations', '0', '--plant-seed', '0')  # fmt: skip
+        assert loop.servo.stats['rejected_goals'] == 0
+        assert loop.servo.stats['stretched_goals'] == 0
+    text = capfd.readouterr().out
+    assert rc == 0, text
+    assert 'I1 + Im1' in text and f'wrote {out}' in text
+    k = np.array(load_constants(out))
+    truth = np.array(lumped_constants(plant_parameters(0)))
+    b = base_parameters('full')
+    # the gravity constants and the big inertial combinations (> 0.2 kg m^2)
+    rows = [i for i, n in enumerate(b.names) if n.startswith('g') or abs(b.matrix[i] @ truth)
+            > 0.2]  # fmt: skip
+    assert len(rows) >= 12
+    np.testing.assert_allclose((b.matrix @ k)[rows], (b.matrix @ truth)[rows], rtol=0.01)
+    np.testing.assert_allclose(load_friction(out).coulomb, BREAKAWAY_TORQUE, rtol=1e-3)
+
+
+def test_identify_payload_only_publishes_the_estimate(tmp_path, capfd):
+    """The plant carries 2 kg at 0.05 m on z6 the controller does not know: the static
+    poses give it back within 2 % and 5 mm against Table A3 (Table A3's own gravity
+    constants are off by up to 0.03 N m, the D/A resolves 0.01-0.09 N m), published on
+    ``payload`` (transient local: a late subscriber still gets it)."""
+    out = tmp_path / 'with_payload.yaml'
+    with LockstepLoop(arm={'payload_mass': 2.0, 'payload_com_z': 0.05}) as loop:
+        got = []
+        loop.client.create_subscription(Inertia, 'payload', got.append, PAYLOAD_QOS)
+        rc = run(loop, '--payload-only', '--out', str(out))
+        loop.spin_until(lambda: got, 10.0)
+    text = capfd.readouterr().out
+    assert rc == 0, text
+    assert 'payload (against Table A3): mass' in text
+    msg = got[-1]
+    assert abs(msg.m - 2.0) < 0.04 and abs(msg.com.z - 0.05) < 0.005
+    assert (msg.com.x, msg.com.y, msg.ixx, msg.izz) == (0.0, 0.0, 0.0, 0.0)
+    # the file: Table A3 with the estimated load (the g constants moved by m g a2 etc.)
+    k = load_constants(out)
+    assert k.g1 == pytest.approx(-37.2 - msg.m * 9.81 * 0.4318, rel=1e-9)
+
+
+def test_identify_fails_cleanly_without_a_servo(tmp_path, capfd):
+    with LockstepLoop(servo=False, dynamics=False) as loop:
+        rc = run(loop, '--out', str(tmp_path / 'c.yaml'), '--period', '2', '--duration', '2',
+                 '--evaluations', '0', '--timeout', '2')  # fmt: skip
+    err = capfd.readouterr().err
+    assert rc == 1
+    assert 'timed out waiting for joint_states and servo_node' in err
+    assert 'Traceback' not in err
+
+
+@pytest.mark.parametrize('argv, message', [
+    (['--duration', '5'], '--out is required'),
+    (['--out', 'c.yaml', '--duration', '-1'], '--duration must be > 0'),
+    (['--out', 'c.yaml', '--period', '12'], '--period must be in'),
+    (['--out', 'c.yaml', '--period', '2.005'], 'multiple of 0.01'),
+    (['--out', '/nonexistent/dir/c.yaml'], 'does not exist'),
+])  # fmt: skip
+def test_identify_rejects_bad_arguments(argv, message, capfd):
+    with pytest.raises(SystemExit) as exc:
+        identify.parse_args(argv)
+    assert exc.value.code == 2
+    assert message in capfd.readouterr().err

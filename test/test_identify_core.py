@@ -1,0 +1,198 @@
+"""
+puma560_control.identify_core, ROS-free: the excitation as goals the servo accepts, the
+recording, the signal path and the fit on a closed loop simulated without ROS
+(puma560_control.plant.Plant with computed torque, the D/A and friction), the table, and
+the payload message fields.
+"""
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from puma560_control.control_law import ControlLaw, friction_feedforward, gains_from_bandwidth
+from puma560_control.dac import DAC
+from puma560_control.identify_core import (
+    JOINT_NAMES,
+    Recording,
+    constants_table,
+    default_excitation,
+    excitation_goal,
+    identify,
+    inertia_fields,
+    payload_from_inertia,
+    prediction_error,
+    samples,
+    static_pose,
+)
+from puma560_control.plant import Plant, PlantConfig, plant_parameters
+from puma560_control.trajectory import PUMA560_LIMITS, Trajectory, validate_goal
+from puma560_dynamics import ExplicitModel, lumped_constants
+from puma560_dynamics.friction import BREAKAWAY_TORQUE, STICTION_VELOCITY, VISCOUS_FRICTION
+from puma560_dynamics.identification import PayloadEstimate, base_parameters
+
+
+@pytest.fixture(scope='module')
+def excitations():
+    fit_exc = default_excitation(period=6.0, harmonics=4, seed=0, evaluations=80)
+    val_exc = default_excitation(period=4.0, harmonics=4, seed=1, evaluations=0)
+    return fit_exc, val_exc
+
+
+def test_excitation_goal_is_accepted_by_the_servo_without_stretching(excitations):
+    """One period as a goal: at most 1000 points, within PUMA560_LIMITS (validate_goal, the
+    servo's check) and feasible for its jerk limits as given (no segment stretched)."""
+    exc = default_excitation(seed=2, evaluations=0)  # the default 10 s period
+    positions, velocities, accelerations, times = excitation_goal(exc)
+    assert positions.shape == (1000, 6) and times[0] == pytest.approx(0.01)
+    assert times[-1] == pytest.approx(10.0)
+    np.testing.assert_allclose(positions[-1], exc.q0, atol=1e-12)
+    assert not velocities[-1].any() and not accelerations[-1].any()
+    points = list(zip(positions, velocities, accelerations, times, strict=True))
+    goal = validate_goal(JOINT_NAMES, points, JOINT_NAMES, PUMA560_LIMITS, 1000)
+    z = np.zeros(6)
+    traj = Trajectory.from_goal(goal, 0.0, (exc.q0, z, z), PUMA560_LIMITS)
+    assert traj.stretched == []
+    assert traj.end_time == pytest.approx(10.0, abs=1e-6)
+    with pytest.raises(ValueError, match='multiple'):
+        excitation_goal(exc, point_dt=0.03)
+
+
+def test_recording_maps_names_and_skips_bad_messages():
+    rec = Recording()
+
+    def msg(t, names=JOINT_NAMES, pos=None, eff=None):
+        order = [JOINT_NAMES.index(n) for n in names]
+        base = np.arange(6.0) if pos is None else np.asarray(pos)
+        return SimpleNamespace(name=list(names), position=list(base[order]),
+                               velocity=list(10 + base[order]),
+                               effort=list((100 + base if eff is None else eff)[order]),
+                               header=SimpleNamespace(stamp=SimpleNamespace(
+                                   sec=int(t), nanosec=int(round((t % 1) * 1e9)))))  # fmt: skip
+
+    assert rec.accept(msg(0.001))
+    assert rec.accept(msg(0.002, names=JOINT_NAMES[::-1]))  # mapped, not rejected
+    assert not rec.accept(msg(0.002))  # not newer
+    assert not rec.accept(msg(0.003, eff=np.full(6, np.nan)))
+    assert not rec.accept(msg(0.004, names=JOINT_NAMES[:5]))
+    a = rec.arrays()
+    assert rec.skipped == 3 and len(rec) == 2
+    np.testing.assert_array_equal(a['q'], [np.arange(6.0)] * 2)
+    np.testing.assert_array_equal(a['qd'], [10 + np.arange(6.0)] * 2)
+    np.testing.assert_array_equal(a['effort'], [100 + np.arange(6.0)] * 2)
+    np.testing.assert_allclose(a['t'], [0.001, 0.002])
+    rec.enabled = False
+    assert not rec.accept(msg(0.005))
+    q, tau = static_pose(rec, 0.0, 1.0)
+    np.testing.assert_array_equal(q, np.arange(6.0))
+    with pytest.raises(ValueError, match='no joint state'):
+        static_pose(rec, 5.0, 6.0)
+
+
+def simulate(exc, seed, periods=1, dt=1e-3):
+    """The closed loop without ROS, as arm_sim and servo_node run it: computed torque on
+    the plant's own constants following the excitation, friction feedforward, the 12-bit
+    D/A; recorded as arm_sim publishes it (the state after each period and the torque held
+    over it)."""
+    params = plant_parameters(seed)
+    plant = Plant(PlantConfig(params=params), q0=exc.q0)
+    model = ExplicitModel('full', lumped_constants(params))
+    law = ControlLaw('computed_torque', *gains_from_bandwidth([25.0] * 3 + [40.0] * 3, 1.0))
+    dac = DAC()
+    rec = Recording()
+    n = int(round(periods * exc.period / dt))
+    for k in range(n):
+        t = k * dt
+        ref = tuple(x for x in exc.sample(t % exc.period))
+        tau = law.torque(model.terms(plant.q), plant.q, plant.qd, ref)
+        tau = tau + friction_feedforward(ref[1], BREAKAWAY_TORQUE, VISCOUS_FRICTION,
+                                         STICTION_VELOCITY)  # fmt: skip
+        plant.step(dac.quantize(tau).command, dt)
+        rec.add(t + dt, plant.q, plant.qd, plant.applied)
+    return rec
+
+
+@pytest.fixture(scope='module')
+def simulated(excitations):
+    fit_exc, val_exc = excitations
+    return simulate(fit_exc, 1), simulate(val_exc, 1)
+
+
+def test_identification_on_the_simulated_closed_loop(simulated):
+    """From the arm's own motion (6 s, perturbed plant, friction on, D/A). Measured: the 30
+    base parameters whose regressor column carries >= 0.1 % of the RMS torque within 2e-4
+    (the D/A's rounding is the only noise), the 14 below within 5 %, the friction within
+    7e-5, and the torque of a motion not used for fitting predicted to 1.1e-5 RMS. Asserted
+    with a margin of ~10x (4x for the tiny constants)."""
+    rec_fit, rec_val = simulated
+    f = identify(rec_fit)
+    params = plant_parameters(1)
+    theta = np.concatenate([lumped_constants(params), BREAKAWAY_TORQUE, VISCOUS_FRICTION])
+    b = base_parameters('full', True)
+    s = samples(rec_fit)
+    share = (np.sqrt(np.mean((s['Y'][..., b.independent] * (b.matrix @ theta)) ** 2,
+                             axis=(0, 1))) / np.sqrt(np.mean(s['tau'] ** 2)))  # fmt: skip
+    big = share > 1e-3
+    assert big.sum() >= 28
+    np.testing.assert_allclose((b.matrix @ f.values)[big], (b.matrix @ theta)[big], rtol=2e-3)
+    np.testing.assert_allclose(b.matrix @ f.values, b.matrix @ theta, rtol=0.2)
+    np.testing.assert_allclose(f.friction.coulomb, BREAKAWAY_TORQUE, rtol=1e-3)
+    np.testing.assert_allclose(f.friction.viscous, VISCOUS_FRICTION, rtol=1e-3)
+    err = prediction_error(f, samples(rec_val))
+    assert err['overall'] < 1e-4
+    assert f.min_eigenvalue > 0
+
+
+def test_samples_put_lost_messages_on_the_grid(simulated):
+    """Dropping 5 % of the messages (lost samples) changes the filtered equations by less
+    than 0.2 % of the torque: linear interpolation over 1 ms gaps."""
+    rec = simulated[0]
+    a = rec.arrays()
+    keep = np.ones(a['t'].size, bool)
+    keep[np.random.default_rng(3).choice(np.arange(1, a['t'].size - 1), a['t'].size // 20,
+                                         replace=False)] = False  # fmt: skip
+    lossy = {k: v[keep] for k, v in a.items()}
+    s, s_lossy = samples(a), samples(lossy)
+    assert s['gaps'] == 0 and s_lossy['gaps'] == a['t'].size // 20
+    np.testing.assert_allclose(s_lossy['t'], s['t'])
+    rel = np.sqrt(np.mean((s_lossy['tau'] - s['tau']) ** 2)) / np.sqrt(np.mean(s['tau'] ** 2))
+    assert rel < 2e-3
+    with pytest.raises(ValueError, match='too few'):
+        samples({k: v[:50] for k, v in a.items()})
+
+
+def test_constants_table_lists_every_constant_and_the_combinations(simulated):
+    f = identify(simulated[0])
+    text = constants_table(f, truth=lumped_constants(plant_parameters(1)),
+                           truth_friction=SimpleNamespace(coulomb=BREAKAWAY_TORQUE,
+                                                          viscous=VISCOUS_FRICTION))
+    lines = text.splitlines()
+    assert lines[0].split()[:5] == ['constant', 'identified', '+-', 'sigma', 'Table']
+    names = [ln.split()[0] for ln in lines[1:]]
+    for n in ('Im1', 'I23', 'g5', 'Fc1', 'Fv6'):
+        assert n in names
+    assert any(ln.startswith('I1 + Im1') for ln in lines)
+    assert 'condition number' in lines[-1]
+
+
+def test_payload_message_fields():
+    fields = inertia_fields(PayloadEstimate(2.0, 0.05))
+    assert fields['m'] == 2.0 and fields['com'] == (0.0, 0.0, 0.05)
+    assert inertia_fields(PayloadEstimate(-0.01, 0.0))['m'] == 0.0  # no negative mass
+
+    def inertia(**kw):
+        d = dict(m=2.0, ixx=0.0, ixy=0.0, ixz=0.0, iyy=0.0, iyz=0.0, izz=0.0)
+        com = kw.pop('com', (0.0, 0.0, 0.05))
+        d.update(kw)
+        return SimpleNamespace(com=SimpleNamespace(x=com[0], y=com[1], z=com[2]), **d)
+
+    assert payload_from_inertia(inertia()) == (2.0, 0.05, 0.0, 0.0)
+    assert payload_from_inertia(inertia(ixx=1e-3, iyy=1e-3, izz=2e-3)) == (2.0, 0.05, 1e-3,
+                                                                          2e-3)  # fmt: skip
+    for kw, message in (({'com': (0.01, 0.0, 0.05)}, 'z6 axis'), ({'ixy': 1e-4}, 'products'),
+                        ({'ixx': 1e-3}, 'ixx must equal iyy'), ({'m': -1.0}, '>= 0'),
+                        ({'izz': float('nan')}, 'finite')):  # fmt: skip
+        with pytest.raises(ValueError, match=message):
+            payload_from_inertia(inertia(**kw))
+    with pytest.raises(ValueError, match='Inertia'):
+        payload_from_inertia(SimpleNamespace(m=1.0))
