@@ -16,12 +16,17 @@ had it), for joint i:
 
     tau_i = -k (q_i - q0_i) - 2 zeta sqrt(k J_nom) qd_i + g_i(q)
 
-(zeta = -0.1 on joint 1: positive feedback; 0 elsewhere; g from the nominal model: gravity
-compensation where gravity acts), the other joints held at q0 by a stiff PD with gravity,
-the command through the 12-bit D/A. The arm starts at rest displaced by ``amplitude``; the
-period T is measured between the zero crossings of qd_i (the turning points: with Coulomb
-friction each half swing is still exactly half a period of the spring, only about a
-shifted centre): twice the median half swing while the oscillation lives. Then
+(g from the nominal model: gravity compensation where gravity acts), the other joints held
+at q0 by a stiff PD with gravity, the command through the 12-bit D/A. zeta = -0.1 (positive
+velocity feedback) on joint 1 as in the paper, and on the wrist joints 4-6 too: with a
+spring of 0.6 x Table 7's maximum torque, the breakaway torque takes 4 tau_c / (k A) =
+43 % of the amplitude per cycle on joint 1, 33-38 % on joints 4-6 (Table 7's wrist
+breakaway torques are as large relative to their maximum torques), 19-20 % on joints 2-3,
+which oscillate for several cycles without it. The arm starts at rest displaced by
+``amplitude``; the period T is measured between the zero crossings of qd_i (the turning
+points: with Coulomb friction each half swing is still exactly half a period of the
+spring, only about a shifted centre): twice the median half swing while the oscillation
+lives. Then
 
     J = k T^2 / (4 pi^2),    Im_i = J - (A_ii(q0) - Im_i)_nominal
 
