@@ -340,6 +340,8 @@ def _payload(session: Session, args) -> int:
 def main(argv=None, *, context=None, executor=None) -> int:
     """The console entry. With ``context`` and ``executor`` (tests, the lockstep harness)
     the client's node joins them instead of initialising rclpy itself."""
+    if (context is None) != (executor is None):
+        raise ValueError('identify.main: give both context and executor, or neither')
     args, ros_args = parse_args(sys.argv[1:] if argv is None else argv)
     own = context is None
     if own:

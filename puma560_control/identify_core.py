@@ -27,6 +27,7 @@ import numpy as np
 from puma560_dynamics import Constants
 from puma560_dynamics.identification import (
     DEFAULT_CUTOFF_HZ,
+    DEFAULT_PREFILTER_HZ,
     Excitation,
     Fit,
     PayloadEstimate,
@@ -166,19 +167,20 @@ def _as_arrays(rec) -> dict[str, np.ndarray]:
 
 
 def samples(rec, cutoff_hz: float = DEFAULT_CUTOFF_HZ, decimate: int = 10,
-            trim_s: float = 0.1, effort_held: bool = True, friction: bool = True,
-            measured_velocity: bool = False) -> dict:  # fmt: skip
+            trim_s: float = 0.2, effort_held: bool = True, friction: bool = True,
+            measured_velocity: bool = False,
+            prefilter_hz: float | None = DEFAULT_PREFILTER_HZ) -> dict:  # fmt: skip
     """
     The fit's inputs from a recording (a :class:`Recording` or its ``arrays()``).
 
     The stream is put on a uniform grid at its median period (linear interpolation over
     gaps: lost messages), the effort centred on the stamps if ``effort_held`` (module
     docstring); then the regressor by parallel filtering
-    (:func:`~puma560_dynamics.identification.filtered_regressor`: the model on the raw
-    signals, its columns and the torque low-passed alike at ``cutoff_hz`` [Hz], zero
-    phase; qd from the measured velocity instead of differences of q with
-    ``measured_velocity``), ``trim_s`` [s] dropped at both ends (the filter's edge
-    transients), every ``decimate``-th sample kept.
+    (:func:`~puma560_dynamics.identification.filtered_regressor`: the model on the nearly
+    raw signals (q low-passed at ``prefilter_hz``), its columns and the torque low-passed
+    alike at ``cutoff_hz`` [Hz], zero phase; qd from the measured velocity instead of
+    differences of q with ``measured_velocity``), ``trim_s`` [s] dropped at both ends
+    (the filter's edge transients), every ``decimate``-th sample kept.
 
     Returns t (M,) [s], Y (M, 6, P), tau (M, 6) [N m] (filtered), and the filtered states
     q, qd, qdd (M, 6) [rad, rad/s, rad/s^2] of
@@ -206,7 +208,7 @@ def samples(rec, cutoff_hz: float = DEFAULT_CUTOFF_HZ, decimate: int = 10,
     if n - 2 * k < 10 * decimate:
         raise ValueError(f'the recording ({n * dt:.3g} s) is too short for trim_s = {trim_s} s')
     Y, tau_f, keep = filtered_regressor(q, dt, tau, cutoff_hz, decimate=decimate, trim=k,
-                                        friction=friction,
+                                        friction=friction, prefilter_hz=prefilter_hz,
                                         qd=qd_m if measured_velocity else None)  # fmt: skip
     qf, qd, qdd = differentiate(q, dt, cutoff_hz)
     return {'t': grid[keep], 'Y': Y, 'tau': tau_f, 'q': qf[keep], 'qd': qd[keep],

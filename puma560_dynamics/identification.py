@@ -73,6 +73,8 @@ __all__ = [
     'differentiate',
     'filtered_regressor',
     'fit_regressor',
+    'DEFAULT_CUTOFF_HZ',
+    'DEFAULT_PREFILTER_HZ',
 ]
 
 N_CONSTANTS = len(CONSTANT_NAMES)  # 34
@@ -884,7 +886,8 @@ def excitation(position_min, position_max, max_velocity, max_acceleration, max_j
 
 
 # -- the signal path -----------------------------------------------------------------------
-DEFAULT_CUTOFF_HZ = 20.0  # [Hz]
+DEFAULT_CUTOFF_HZ = 10.0  # [Hz] the parallel filter (and differentiate)
+DEFAULT_PREFILTER_HZ = 100.0  # [Hz] q before its differences (filtered_regressor)
 
 
 def _butter(dt: float, cutoff_hz: float, order: int):
@@ -923,8 +926,8 @@ def differentiate(q, dt: float, cutoff_hz: float = DEFAULT_CUTOFF_HZ,
     qdd = (q_{k+1} - 2 q_k + q_{k-1}) / dt^2; one-sided at the ends). Bias for a sinusoid
     of frequency f well below the cutoff: the filter's (f / cutoff)^(2 order), the
     differences' (2 pi f dt)^2 / 6 (qd) and / 12 (qdd), relative; e.g. 2 Hz at 1 kHz with a
-    20 Hz cutoff: < 3e-5. The first and last ~1 / cutoff seconds carry the filter's edge
-    transients: trim them.
+    20 Hz cutoff: < 3e-5 (at 10 Hz the filter adds 2.6e-6). The first and last ~1 / cutoff
+    seconds carry the filter's edge transients: trim them.
     """
     qf = lowpass(q, dt, cutoff_hz, order)
     qd = np.gradient(qf, dt, axis=0)
@@ -937,21 +940,26 @@ def differentiate(q, dt: float, cutoff_hz: float = DEFAULT_CUTOFF_HZ,
 def filtered_regressor(q, dt: float, tau=None, cutoff_hz: float = DEFAULT_CUTOFF_HZ,
                        order: int = 4, decimate: int = 1, trim: int = 0,
                        friction: bool = False, velocity_scale: float = STICTION_VELOCITY,
-                       variant: str = 'full', qd=None):  # fmt: skip
+                       variant: str = 'full', qd=None,
+                       prefilter_hz: float | None = DEFAULT_PREFILTER_HZ):  # fmt: skip
     """
     The regressor for identification from measured positions, by parallel filtering: the
-    regressor is evaluated at every sample on the raw signals (qd by central differences of
-    q unless the measured ``qd`` is given, qdd = (q_{k+1} - 2 q_k + q_{k-1}) / dt^2), then
-    each of its columns and the torque are low-passed with the same zero-phase filter
+    regressor is evaluated at every sample on nearly raw signals (q low-passed at
+    ``prefilter_hz``, None: not at all; qd by central differences of it unless the
+    measured ``qd`` is given, qdd = (q_{k+1} - 2 q_k + q_{k-1}) / dt^2), then each of its
+    columns and the torque are low-passed with the same zero-phase filter at ``cutoff_hz``
     (:func:`lowpass`), and every ``decimate``-th sample is kept, ``trim`` samples dropped
     at both ends (edge transients).
 
     Because Gamma = Y theta holds sample by sample and the filter is linear, the filtered
-    equations hold exactly: L[Gamma] = L[Y] theta. Filtering q first and evaluating the
-    model on the filtered states (:func:`differentiate`) is not exact where the model is
-    strongly nonlinear, above all at the regularised Coulomb term's velocity reversals
-    (tanh(qd / 0.02)): there it costs ~1 % of the torque on a simulated excitation at a
-    20 Hz cutoff, this ~2e-5 (bench/bench_identification.py; test_identification.py).
+    equations hold exactly: L[Gamma] = L[Y] theta. Filtering q at the cutoff first and
+    evaluating the model on the filtered states (:func:`differentiate`) is not exact where
+    the model is strongly nonlinear, above all at the regularised Coulomb term's velocity
+    reversals (tanh(qd / 0.02)): on a simulated excitation that costs ~1 % of the torque,
+    this ~1.5e-5 (bench/bench_identification.py). The prefilter, far above the motion's
+    bandwidth, costs nothing there but keeps quantised positions from turning into huge
+    differences: with q rounded to 1e-4 rad the same floor is 0.27 % with it, 1.7 %
+    without (docs/identification.md).
 
     q (N, 6) [rad] sampled every dt [s]; tau (N, 6) [N m] or None. Returns (Y (M, 6, P),
     filtered tau (M, 6) or None, the kept sample indices (M,)).
@@ -969,6 +977,8 @@ def filtered_regressor(q, dt: float, tau=None, cutoff_hz: float = DEFAULT_CUTOFF
     if keep.size == 0:
         raise ValueError(f'{n} samples leave none after trimming {trim} at each end')
     _butter(dt, cutoff_hz, order)  # checks dt, cutoff and order before the work
+    if prefilter_hz is not None:
+        q = np.ascontiguousarray(lowpass(q, dt, prefilter_hz, order))
     if qd is None:
         qd = np.gradient(q, dt, axis=0)
     else:
