@@ -218,6 +218,8 @@ def parse_args(argv):
                     help='nominal constants (YAML) for --payload-only (default Table A3)')
     ap.add_argument('--plant-seed', type=int, default=None,
                     help="arm_sim's perturbation_seed, for the table's 'true' column only")
+    ap.add_argument('--save-recording', type=Path, metavar='NPZ',
+                    help='also write the recorded joint states (t, q, qd, effort) as .npz')
     ap.add_argument('--servo', default='servo_node', help='name of the servo node')
     ap.add_argument('--timeout', type=float, default=None,
                     help='wall-time limit [s] (default 120 + 3 x duration)')
@@ -288,6 +290,8 @@ def _identify(session: Session, args) -> int:
     session.log.info(f'excitation: {periods} period(s) of {exc.period:g} s, condition number '
                      f'{exc.condition_number:.3g}')  # fmt: skip
     rec = record_excitation(session, exc, periods)
+    if args.save_recording is not None:
+        np.savez(args.save_recording, **rec.arrays())
     f = identify(rec, cutoff_hz=args.cutoff_hz)
     truth_src = 'MEASURED' if args.plant_seed is None else f'perturbation_seed {args.plant_seed}'
     truth = lumped_constants(plant_parameters(args.plant_seed))

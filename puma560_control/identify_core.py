@@ -49,6 +49,7 @@ __all__ = [
     'default_excitation',
     'excitation_goal',
     'Recording',
+    'sample_steps',
     'samples',
     'identify',
     'prediction_error',
@@ -166,42 +167,101 @@ def _as_arrays(rec) -> dict[str, np.ndarray]:
     return rec.arrays() if isinstance(rec, Recording) else rec
 
 
+def sample_steps(t, q, qd, time_base: str = 'auto'
+                 ) -> tuple[np.ndarray, np.ndarray, float, str]:  # fmt: skip
+    """
+    The samples' places on the arm's own period grid: (steps (M,) int from 0, strictly
+    increasing; kept (N,) bool, the samples they belong to (of two on one grid point, the
+    later); the period dt [s]; the time base used), for stamps t (N,) [s] and the measured
+    q (N, 6) [rad], qd (N, 6) [rad/s].
+
+    'stamps': the stamps snapped to multiples of their median interval. Exact when the arm
+    stamps each state with the time it was sampled (lockstep: the simulated time).
+    'velocity': the time between consecutive samples from the motion itself, (dq . v) / |v|^2
+    with v the mean measured velocity at both ends (trapezoidal rule, exact for the plant's
+    integration to ~1e-6 of a step), dt the median of the single steps, each interval
+    rounded to whole periods; from the stamps where the arm moves slower than 0.1 rad/s.
+    For an arm stamped when it publishes, not when it sampled (arm_sim in real time: late
+    by up to a few periods on a loaded machine). 'auto': 'velocity' if more than 1 % of the stamp
+    intervals are off a whole number of periods by more than 10 %, else 'stamps'.
+    """
+    if time_base not in ('auto', 'stamps', 'velocity'):
+        raise ValueError(f"time_base must be 'auto', 'stamps' or 'velocity', got {time_base!r}")
+    dts = np.diff(t)
+    dt = float(np.median(dts))
+    if not dt > 0:
+        raise ValueError('the stamps do not increase')
+    off = np.abs(dts / dt - np.round(dts / dt))
+    if time_base == 'auto':
+        time_base = 'velocity' if np.mean(off > 0.1) > 0.01 else 'stamps'
+    if time_base == 'stamps':
+        steps = np.round((t - t[0]) / dt).astype(np.int64)
+    else:
+        v = 0.5 * (qd[1:] + qd[:-1])
+        vv = np.einsum('ij,ij->i', v, v)
+        # |v| > 0.1 rad/s: the trapezoidal rule's error, h^3 jerk / 12, is then below 0.1
+        # period for gaps h up to 20 periods (arm_sim's most per tick) at jerk 10 rad/s^3
+        moving = vv > 1e-2
+        est = np.where(moving, np.einsum('ij,ij->i', np.diff(q, axis=0), v)
+                       / np.where(moving, vv, 1.0), dts)  # fmt: skip
+        single = moving & (est < 1.5 * dt)
+        if single.sum() >= 10:
+            dt = float(np.median(est[single]))
+        n = np.round(est / dt)
+        bad = np.abs(est / dt - n) > 0.25  # not a whole number of steps: use the stamps
+        n = np.where(bad, np.round(dts / dt), n)
+        steps = np.concatenate([[0], np.cumsum(np.maximum(n, 1))]).astype(np.int64)
+    kept = np.concatenate([np.diff(steps) >= 1, [True]])  # of two on one point, the later
+    return steps[kept], kept, dt, time_base
+
+
 def samples(rec, cutoff_hz: float = DEFAULT_CUTOFF_HZ, decimate: int = 10,
             trim_s: float = 0.2, effort_held: bool = True, friction: bool = True,
             measured_velocity: bool = False,
-            prefilter_hz: float | None = DEFAULT_PREFILTER_HZ) -> dict:  # fmt: skip
+            prefilter_hz: float | None = DEFAULT_PREFILTER_HZ,
+            time_base: str = 'auto') -> dict:  # fmt: skip
     """
     The fit's inputs from a recording (a :class:`Recording` or its ``arrays()``).
 
-    The stream is put on a uniform grid at its median period (linear interpolation over
-    gaps: lost messages), the effort centred on the stamps if ``effort_held`` (module
-    docstring); then the regressor by parallel filtering
-    (:func:`~puma560_dynamics.identification.filtered_regressor`: the model on the nearly
-    raw signals (q low-passed at ``prefilter_hz``), its columns and the torque low-passed
-    alike at ``cutoff_hz`` [Hz], zero phase; qd from the measured velocity instead of
-    differences of q with ``measured_velocity``), ``trim_s`` [s] dropped at both ends
-    (the filter's edge transients), every ``decimate``-th sample kept.
+    The samples are placed on the arm's period grid (:func:`sample_steps`, ``time_base``)
+    and the gaps filled (lost or unpublished states: q and qd by a cubic Hermite spline
+    through the measured q and qd, the effort as the torque held until the next sample,
+    arm_sim's zero-order hold), the effort centred on
+    the grid points if ``effort_held`` (module docstring); then the regressor by parallel
+    filtering (:func:`~puma560_dynamics.identification.filtered_regressor`: the model on
+    the nearly raw signals (q low-passed at ``prefilter_hz``), its columns and the torque
+    low-passed alike at ``cutoff_hz`` [Hz], zero phase; qd from the measured velocity
+    instead of differences of q with ``measured_velocity``), ``trim_s`` [s] dropped at
+    both ends (the filter's edge transients), every ``decimate``-th sample kept.
 
-    Returns t (M,) [s], Y (M, 6, P), tau (M, 6) [N m] (filtered), and the filtered states
-    q, qd, qdd (M, 6) [rad, rad/s, rad/s^2] of
+    Returns t (M,) [s] (from the first sample), Y (M, 6, P), tau (M, 6) [N m] (filtered),
+    the filtered states q, qd, qdd (M, 6) [rad, rad/s, rad/s^2] of
     :func:`~puma560_dynamics.identification.differentiate` (for plots and
-    ``Fit.predict``), 'gaps' (samples interpolated) and 'friction' (Y has its columns).
+    ``Fit.predict``), 'gaps' (grid points filled), 'time_base' and 'friction'.
     """
     a = _as_arrays(rec)
     t = np.asarray(a['t'], dtype=float)
     if t.shape[0] < 100:
         raise ValueError(f'{t.shape[0]} joint states recorded: too few to identify from')
-    dt = float(np.median(np.diff(t)))
-    n = int(round((t[-1] - t[0]) / dt)) + 1
-    grid = t[0] + dt * np.arange(n)
-    gaps = n - t.shape[0]
+    q_m, qd_m, tau_m = (np.asarray(a[k], dtype=float) for k in ('q', 'qd', 'effort'))
+    steps, kept, dt, base = sample_steps(t, q_m, qd_m, time_base)
+    q_m, qd_m, tau_m = q_m[kept], qd_m[kept], tau_m[kept]
+    steps = steps - steps[0]
+    n = int(steps[-1]) + 1
+    grid = np.arange(n)
+    gaps = n - steps.shape[0]
+    if gaps == 0:
+        q, qd, tau = q_m.copy(), qd_m.copy(), tau_m.copy()
+    else:
+        from scipy.interpolate import CubicHermiteSpline
 
-    def on_grid(x):
-        if gaps == 0 and np.allclose(t, grid, atol=1e-6 * dt):
-            return np.array(x, dtype=float)
-        return np.stack([np.interp(grid, t, x[:, j]) for j in range(x.shape[1])], axis=1)
-
-    q, qd_m, tau = on_grid(a['q']), on_grid(a['qd']), on_grid(a['effort'])
+        # cubic Hermite through the measured q and qd: over a gap of a few periods its
+        # acceleration stays close to the arm's (linear interpolation of q would put the
+        # whole change of velocity into the gap's two ends)
+        spline = CubicHermiteSpline(steps * dt, q_m, qd_m, axis=0)
+        q, qd = spline(grid * dt), spline.derivative()(grid * dt)
+        # the effort a sample reports was held since the sample before it
+        tau = tau_m[np.searchsorted(steps, grid, side='left')]
     if effort_held:
         tau[:-1] = 0.5 * (tau[:-1] + tau[1:])
     k = int(round(trim_s / dt))
@@ -209,10 +269,11 @@ def samples(rec, cutoff_hz: float = DEFAULT_CUTOFF_HZ, decimate: int = 10,
         raise ValueError(f'the recording ({n * dt:.3g} s) is too short for trim_s = {trim_s} s')
     Y, tau_f, keep = filtered_regressor(q, dt, tau, cutoff_hz, decimate=decimate, trim=k,
                                         friction=friction, prefilter_hz=prefilter_hz,
-                                        qd=qd_m if measured_velocity else None)  # fmt: skip
-    qf, qd, qdd = differentiate(q, dt, cutoff_hz)
-    return {'t': grid[keep], 'Y': Y, 'tau': tau_f, 'q': qf[keep], 'qd': qd[keep],
-            'qdd': qdd[keep], 'gaps': gaps, 'friction': friction}  # fmt: skip
+                                        qd=qd if measured_velocity else None)  # fmt: skip
+    qf, qdf, qddf = differentiate(q, dt, cutoff_hz)
+    return {'t': grid[keep] * dt, 'Y': Y, 'tau': tau_f, 'q': qf[keep], 'qd': qdf[keep],
+            'qdd': qddf[keep], 'gaps': gaps, 'time_base': base, 'dt': dt,
+            'friction': friction}  # fmt: skip
 
 
 def identify(rec, friction: bool = True, prior: Prior | None = None,

@@ -22,6 +22,7 @@ from puma560_control.identify_core import (
     inertia_fields,
     payload_from_inertia,
     prediction_error,
+    sample_steps,
     samples,
     static_pose,
 )
@@ -144,8 +145,10 @@ def test_identification_on_the_simulated_closed_loop(simulated):
 
 
 def test_samples_put_lost_messages_on_the_grid(simulated):
-    """Dropping 5 % of the messages (lost samples) changes the filtered equations by less
-    than 0.2 % of the torque: linear interpolation over 1 ms gaps."""
+    """Dropping 5 % of the messages (lost samples) changes the filtered torques by 1.8e-4
+    of their RMS and the filtered regressor by 1e-6 (measured; asserted 1e-3 and 1e-5):
+    the gaps are filled by a cubic Hermite spline through the measured q and qd, the
+    effort held back from the next sample (a lost command's own D/A code is lost)."""
     rec = simulated[0]
     a = rec.arrays()
     keep = np.ones(a['t'].size, bool)
@@ -154,11 +157,40 @@ def test_samples_put_lost_messages_on_the_grid(simulated):
     lossy = {k: v[keep] for k, v in a.items()}
     s, s_lossy = samples(a), samples(lossy)
     assert s['gaps'] == 0 and s_lossy['gaps'] == a['t'].size // 20
+    assert s['time_base'] == s_lossy['time_base'] == 'stamps'
     np.testing.assert_allclose(s_lossy['t'], s['t'])
     rel = np.sqrt(np.mean((s_lossy['tau'] - s['tau']) ** 2)) / np.sqrt(np.mean(s['tau'] ** 2))
-    assert rel < 2e-3
+    assert rel < 1e-3
+    rel_y = np.abs(s_lossy['Y'] - s['Y']).max() / np.abs(s['Y']).max()
+    assert rel_y < 1e-5
     with pytest.raises(ValueError, match='too few'):
         samples({k: v[:50] for k, v in a.items()})
+
+
+def test_states_stamped_when_published_are_put_back_on_the_plant_grid():
+    """arm_sim in real time stamps a state when it publishes it, after integrating as many
+    periods as the wall clock ran (up to 20): stamps late by up to ~2 periods, states
+    missing. The motion itself gives the elapsed periods back: (dq . v) / |v|^2 with the
+    measured velocities, rounded to whole periods: every interval in motion comes back
+    exactly (below 0.1 rad/s the stamps are used: timing matters little there)."""
+    rng = np.random.default_rng(5)
+    exc = default_excitation(period=4.0, harmonics=3, seed=2, evaluations=0)
+    dt = 1e-3
+    steps = np.cumsum(rng.choice([1, 1, 1, 1, 2, 3, 7, 20], size=2500))
+    steps = steps[steps < 4000]
+    q, qd, _ = exc.sample(steps * dt)
+    t = steps * dt + rng.uniform(-0.6, 2.0, steps.size) * dt  # late and jittered
+    t = np.maximum.accumulate(t + np.arange(steps.size) * 1e-9)  # increasing, as received
+    got, kept, period, base = sample_steps(t, q, qd)
+    assert base == 'velocity' and kept.all()
+    assert period == pytest.approx(dt, rel=1e-6)
+    v = 0.5 * (qd[1:] + qd[:-1])
+    moving = np.einsum('ij,ij->i', v, v) > 1e-2  # |v| > 0.1 rad/s
+    assert moving.mean() > 0.8
+    np.testing.assert_array_equal(np.diff(got)[moving], np.diff(steps)[moving])
+    assert sample_steps(steps * dt, q, qd)[3] == 'stamps'
+    with pytest.raises(ValueError, match='time_base'):
+        sample_steps(t, q, qd, 'clock')
 
 
 def test_constants_table_lists_every_constant_and_the_combinations(simulated):
