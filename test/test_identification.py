@@ -434,8 +434,8 @@ def test_differentiate_bias_on_a_known_signal():
 def test_filtered_regressor_equations_hold_where_filtering_states_does_not():
     """Parallel filtering keeps Gamma = Y theta exact after the filter, velocity reversals
     of the sharp Coulomb term (tanh(qd / 0.02)) included: relative error < 1e-4 at a 10 Hz
-    cutoff (measured ~1e-5, the differences' bias). The model on filtered states misses
-    there by far more (measured ~4e-3)."""
+    cutoff (measured 1.3e-6, the differences' and prefilter's bias). The model on filtered
+    states misses there by far more (measured 1.1e-2)."""
     dt = 1e-3
     exc = excitation(POS_MIN, POS_MAX, VEL, ACC, JERK, period=4.0, harmonics=3, seed=1,
                      max_evaluations=0)  # fmt: skip
