@@ -22,8 +22,11 @@ with unit constant vectors, so they cannot drift from :class:`ExplicitModel`.
 - :func:`estimate_payload`: the mass and centre of gravity (on z6) of a load on link 6, from
   joint torques at rest; :func:`payload_constants`: the constants with a load added.
 - :func:`excitation`: a finite Fourier series per joint within given limits, optimised for
-  the condition number of the stacked regressor; :func:`differentiate` / :func:`lowpass`:
-  the zero-phase signal path from measured q (and torque) to q, qd, qdd.
+  the condition number of the stacked regressor.
+- The signal path from measured q and torque, zero phase (``scipy.signal``):
+  :func:`filtered_regressor` (parallel filtering: the regressor's columns and the torque
+  filtered alike, exact for the filtered equations; the input of :func:`fit_regressor`),
+  :func:`differentiate` / :func:`lowpass` (clean q, qd, qdd, their bias quantified).
 
 Pure numpy/scipy on top of the compiled model; no ROS.
 """
@@ -614,6 +617,7 @@ class PayloadEstimate(NamedTuple):
     com_z: float
 
 
+@lru_cache(maxsize=4)
 def _payload_increments(params: Parameters = MEASURED) -> np.ndarray:
     """
     (34, 4): the change of every constant per unit of (m, m r_z, J_xx, J_zz) of a load on
@@ -621,7 +625,8 @@ def _payload_increments(params: Parameters = MEASURED) -> np.ndarray:
     the frame-6 origin, J_zz = I_zz about z6 [kg m^2]). Table A2 sees link 6 only through
     m6, m6 r_z6, I_xx6 + m6 r_z6^2 (= I_yy6 + ...) and I_zz6, each of which a rigidly added
     load increases by exactly these amounts, so the change is linear in them and the same
-    for any link-6 parameters. Computed from Table A2 (corrected) by differences.
+    for any link-6 parameters (it depends on Table A1's lengths and gravity only).
+    Computed from Table A2 (corrected) by differences; read-only, cached.
     """
     k0 = np.array(lumped_constants(params))
     km = np.array(lumped_constants(params.with_payload(1.0, r_z=0.0))) - k0
@@ -629,7 +634,9 @@ def _payload_increments(params: Parameters = MEASURED) -> np.ndarray:
     kmr = np.array(lumped_constants(params.with_payload(1.0, r_z=1.0))) - k0 - km
     kxx = np.array(lumped_constants(params.with_payload(1.0, inertia_xx=1.0))) - k0 - km
     kzz = np.array(lumped_constants(params.with_payload(1.0, inertia_zz=1.0))) - k0 - km
-    return np.stack([km, kmr - kxx, kxx, kzz], axis=1)
+    out = np.stack([km, kmr - kxx, kxx, kzz], axis=1)
+    out.setflags(write=False)
+    return out
 
 
 def payload_constants(constants: Constants, mass: float, com_z: float = 0.0,
