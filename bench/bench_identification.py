@@ -23,8 +23,8 @@ measured parameters, and ``perturbation_seed`` 0-4: within the paper's tolerance
    seed))`` ("knows the plant"; friction: the servo's defaults, which are the plant's) and
    (b) the identified constants and friction. Until the nodes take a ``constants: <path>``
    parameter, the constants are set after ``LockstepLoop(...)`` is built:
-   ``loop.dynamics.model = loop.servo.model = ExplicitModel('full', constants)`` (the first
-   period, at t = 0 at rest, may still use Table A3).
+   ``loop.dynamics.model = loop.servo.core.model = ExplicitModel('full', constants)`` (the
+   first period, at t = 0 at rest, may still use Table A3).
 
 Payload: the measured plant with ``payload_mass`` 2 kg at ``payload_com_z`` 0.05 m; the
 controller uses the printed Table A3 constants as in the control quality map. The five
@@ -132,7 +132,7 @@ def standard_motion(arm: dict, constants, friction=None) -> dict:
     with LockstepLoop(arm=arm, servo=servo) as loop:
         model = ExplicitModel('full', constants)
         loop.dynamics.model = model
-        loop.servo.model = model
+        loop.servo.core.model = model  # the servo's local model (first period, stale terms)
         for t, target, duration in STANDARD_SCHEDULE:
             loop.run_until(t)
             if loop.send_goal([target], [duration], degrees=True) != 'accepted':
@@ -247,6 +247,13 @@ def main(argv=None) -> int:
     payload = {'true': [PAYLOAD_MASS, PAYLOAD_COM_Z], 'estimate_table_a3': list(est_a3),
                'estimate_identified': list(est_id), 'baseline_rms_rad': baseline,
                'rows': payload_rows, 'wall_s': time.perf_counter() - t}  # fmt: skip
+
+    # The constants reach the nodes only through the attributes set in standard_motion: a
+    # controller that knows the plant tracks ~5x better than Table A3 does (the map), so a
+    # silently ignored override would show here.
+    if any(r['rms_known_rad'] > 0.5 * baseline for r in rows):
+        raise RuntimeError('the constants set on loop.dynamics.model / loop.servo.core.model '
+                           'did not reach the controller')
 
     # -- report ----------------------------------------------------------------------------
     headers = ['plant', 'cond', 'valid. err %', 'floor %', 'floor, states filtered %',

@@ -45,7 +45,7 @@ from geometry_msgs.msg import Inertia
 from rclpy.duration import Duration as RosDuration
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
@@ -59,8 +59,8 @@ from puma560_dynamics.identification import (
     save_constants,
 )
 
+from .contract import GOAL_QOS, JOINT_NAMES, JOINT_STATES, JOINT_TRAJECTORY, LATCHED_QOS, SERVO_NODE
 from .identify_core import (
-    JOINT_NAMES,
     PAYLOAD_POSES_DEG,
     Recording,
     constants_table,
@@ -75,10 +75,11 @@ from .state_input import JointStateInput
 from .trajectory import PUMA560_LIMITS
 
 __all__ = ['main', 'parse_args', 'IdentifyClient', 'Session', 'record_excitation',
-           'record_static_poses', 'PAYLOAD_QOS', 'goal_msg']
+           'record_static_poses', 'PAYLOAD', 'goal_msg']
 
-PAYLOAD_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL)  # fmt: skip
+PAYLOAD = 'payload'  # geometry_msgs/Inertia, published with contract.LATCHED_QOS
+# Every state, in order: the recording must not lose samples to a newer one (the
+# publisher is reliable, depth 1: contract.STREAM_PUB_QOS).
 RECORD_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 SETTLE_SPEED = 0.01  # [rad/s] the arm this slow with the reference at rest: settled
 HOLD_S = 1.0  # [s] payload: rest at each pose before ...
@@ -108,15 +109,15 @@ class IdentifyClient(Node):
     """The client's node: records ``joint_states``, follows the servo's ``~/reference``,
     publishes goals and the payload estimate."""
 
-    def __init__(self, servo: str = 'servo_node', **kwargs):
+    def __init__(self, servo: str = SERVO_NODE, **kwargs):
         super().__init__('identify', **kwargs)
         self.recording = Recording()
         self.recording.enabled = False
         self.state = JointStateInput(JOINT_NAMES)
         self.reference = JointStateInput(JOINT_NAMES)
-        self.goal_pub = self.create_publisher(JointTrajectory, 'joint_trajectory', 10)
-        self.payload_pub = self.create_publisher(Inertia, 'payload', PAYLOAD_QOS)
-        self.create_subscription(JointState, 'joint_states', self._on_state, RECORD_QOS)
+        self.goal_pub = self.create_publisher(JointTrajectory, JOINT_TRAJECTORY, GOAL_QOS)
+        self.payload_pub = self.create_publisher(Inertia, PAYLOAD, LATCHED_QOS)
+        self.create_subscription(JointState, JOINT_STATES, self._on_state, RECORD_QOS)
         self.create_subscription(JointState, f'/{servo}/reference', self.reference.accept,
                                  RECORD_QOS)  # fmt: skip
 
@@ -129,7 +130,7 @@ class Session:
     """The procedure's steps on a client node, spun by ``spin`` (a callable doing one
     spin_once), all within ``timeout_s`` of wall time from now (else TimeoutError)."""
 
-    def __init__(self, node: IdentifyClient, spin, timeout_s: float, servo: str = 'servo_node'):
+    def __init__(self, node: IdentifyClient, spin, timeout_s: float, servo: str = SERVO_NODE):
         self.node = node
         self.spin = spin
         self.deadline = time.monotonic() + timeout_s
@@ -220,7 +221,7 @@ def parse_args(argv):
                     help="arm_sim's perturbation_seed, for the table's 'true' column only")
     ap.add_argument('--save-recording', type=Path, metavar='NPZ',
                     help='also write the recorded joint states (t, q, qd, effort) as .npz')
-    ap.add_argument('--servo', default='servo_node', help='name of the servo node')
+    ap.add_argument('--servo', default=SERVO_NODE, help='name of the servo node')
     ap.add_argument('--timeout', type=float, default=None,
                     help='wall-time limit [s] (default 120 + 3 x duration)')
     args, ros_args = ap.parse_known_args(argv)

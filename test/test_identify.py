@@ -10,8 +10,8 @@ import pytest
 from geometry_msgs.msg import Inertia
 
 from puma560_control import identify
+from puma560_control.contract import LATCHED_QOS
 from puma560_control.harness import LockstepLoop
-from puma560_control.identify import PAYLOAD_QOS
 from puma560_control.plant import plant_parameters
 from puma560_dynamics import lumped_constants
 from puma560_dynamics.friction import BREAKAWAY_TORQUE
@@ -31,8 +31,8 @@ def test_identify_cli_in_lockstep(tmp_path, capfd):
     with LockstepLoop(arm={'perturbation_seed': 0}) as loop:
         rc = run(loop, '--out', str(out), '--period', '4', '--duration', '4',
                  '--evaluations', '0', '--plant-seed', '0')  # fmt: skip
-        assert loop.servo.stats['rejected_goals'] == 0
-        assert loop.servo.stats['stretched_goals'] == 0
+        assert loop.servo.core.stats['rejected_goals'] == 0
+        assert loop.servo.core.stats['stretched_goals'] == 0
     text = capfd.readouterr().out
     assert rc == 0, text
     assert 'I1 + Im1' in text and f'wrote {out}' in text
@@ -55,7 +55,7 @@ def test_identify_payload_only_publishes_the_estimate(tmp_path, capfd):
     out = tmp_path / 'with_payload.yaml'
     with LockstepLoop(arm={'payload_mass': 2.0, 'payload_com_z': 0.05}) as loop:
         got = []
-        loop.client.create_subscription(Inertia, 'payload', got.append, PAYLOAD_QOS)
+        loop.client.create_subscription(Inertia, 'payload', got.append, LATCHED_QOS)
         rc = run(loop, '--payload-only', '--out', str(out))
         loop.spin_until(lambda: got, 10.0)
     text = capfd.readouterr().out
