@@ -605,7 +605,8 @@ def run_mode(mode: str, moves, progress: Progress, mcap: Path, layout: str = 'co
             timeout = move.duration + 10.0  # [s] of wall time, send_goal start-up included
             args = ['--deg', *(f'{x:g}' for x in move.target_deg), '--time',
                     f'{move.duration:g}', '--wait', '--tolerance-deg', f'{SETTLE_TOLERANCE_DEG:g}',
-                    '--settle-speed-deg', f'{SETTLE_SPEED_DEG:g}', '--timeout', f'{timeout:g}']
+                    '--settle-speed-deg', f'{SETTLE_SPEED_DEG:g}', '--timeout', f'{timeout:g}',
+                    '--subscribers', '2']  # the servo and the recorder
             result['sent'].append(time.time())
             goal = procs.start('send_goal', args, log_name=f'send_goal_{k}')
             cpu = 0.0

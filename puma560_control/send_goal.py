@@ -67,6 +67,9 @@ def parse_args(argv):
     ap.add_argument('--servo', default='servo_node', help='name of the servo node')
     ap.add_argument('--state-topic', default=JOINT_STATES_DECIMATED,
                     help='joint states to follow with --wait')
+    ap.add_argument('--subscribers', type=int, default=1,
+                    help='wait until this many subscribers of joint_trajectory are matched '
+                    '(e.g. 2: the servo and a recorder; a goal is not resent to a late one)')
     ap.set_defaults(points=[])
     args, ros_args = ap.parse_known_args(argv)
     if not args.points:
@@ -91,7 +94,11 @@ def main(argv=None) -> int:
         deadline = time.monotonic() + args.timeout
         # The servo rejects a goal before it has a joint state: wait until it subscribes
         # and runs its loop (it publishes ~/error only then).
-        while pub.get_subscription_count() == 0 or not running:
+        # every subscriber asked for, and every one discovered so far (a recorder, say),
+        # matched: a volatile goal is not resent to a reader matched after it was published
+        want = max(args.subscribers, 1)
+        while (pub.get_subscription_count() < max(want, node.count_subscribers(JOINT_TRAJECTORY))
+               or not running):  # fmt: skip
             if time.monotonic() > deadline:
                 log.error(f'timed out waiting for {args.servo} to subscribe and run its '
                           'loop (are arm_sim and servo_node running?)')
