@@ -30,7 +30,7 @@ dynamics_node:
   ros__parameters:
     rate_hz: 250.0                   # one update per four servo periods (Table 2)
     variant: full                    # full | abbreviated
-    constants: table_a3              # table_a3 (printed) | measured (Table A2 on Tables 4-6)
+    constants: table_a3              # table_a3 (printed) | measured (Table A2) | constants file
     trigger: joint_state             # joint_state (on each due state) | timer
     joint_names: [joint_1, joint_2, joint_3, joint_4, joint_5, joint_6]
     state_qos: best_effort           # best_effort | reliable

@@ -19,6 +19,8 @@ topic                       type                                       publisher
 ``~/reference``, ``~/error`` sensor_msgs/JointState (servo_node's)     servo_node
 ``/diagnostics``            diagnostic_msgs/DiagnosticArray, 1 Hz      every loop
 ``/clock``                  rosgraph_msgs/Clock (lockstep only)        arm_sim
+``robot_description``       std_msgs/String (URDF), latched            arm_sim
+``payload``                 geometry_msgs/Inertia, latched             identify, users
 ==========================  =========================================  ===================
 
 QoS: every stream is *published* reliable, depth 1, which both reliable and best-effort
@@ -45,7 +47,7 @@ __all__ = [
     'JOINT_NAMES', 'ARM_SIM', 'DYNAMICS_NODE', 'SERVO_NODE',
     'JOINT_STATES', 'JOINT_STATES_DECIMATED', 'EFFORT_COMMANDS', 'DYNAMICS_TERMS',
     'JOINT_TRAJECTORY', 'SERVO_REFERENCE', 'SERVO_ERROR', 'DIAGNOSTICS', 'CLOCK',
-    'ROBOT_DESCRIPTION',
+    'ROBOT_DESCRIPTION', 'PAYLOAD',
     'STREAM_PUB_QOS', 'GOAL_QOS', 'LATCHED_QOS', 'DIAGNOSTICS_QOS', 'STREAM_QOS_CHOICES',
     'stream_qos', 'trajectory_msg', 'ns_to_time', 'time_to_ns', 'JointStateWire',
     'Float64ArrayWire', 'loop_status',
@@ -66,6 +68,7 @@ SERVO_ERROR = '~/error'
 DIAGNOSTICS = '/diagnostics'
 CLOCK = '/clock'
 ROBOT_DESCRIPTION = 'robot_description'
+PAYLOAD = 'payload'  # geometry_msgs/Inertia, latched: the load on link 6 (identify)
 
 STREAM_PUB_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
 GOAL_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)

@@ -13,6 +13,9 @@ lengths, missing, duplicate or unknown names, a stamp going backwards) is reject
 log throttled per reason and changes nothing: the terms keep being computed at the last
 valid state. A stream that goes backwards after ``state_timeout_s`` without a valid state is
 taken as restarted (as the servo does).
+Subscribes ``payload`` (geometry_msgs/Inertia, latched): a load on link 6, its centre of
+gravity on z6 (the appendix's way of representing one), added to the start-up constants
+(:mod:`model_source`; mass 0 removes it).
 Publishes ``dynamics_terms`` (std_msgs/Float64MultiArray, layout in
 :mod:`puma560_control.terms_msg`: the terms with the configuration and the stamp of the
 joint state they were computed at), reliable, depth 1: the servo needs only the newest.
@@ -35,13 +38,12 @@ from collections.abc import Callable
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import Inertia
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
-
-from puma560_dynamics import ExplicitModel
 
 from .contract import (
     DIAGNOSTICS,
@@ -50,6 +52,8 @@ from .contract import (
     DYNAMICS_TERMS,
     JOINT_NAMES,
     JOINT_STATES_DECIMATED,
+    LATCHED_QOS,
+    PAYLOAD,
     STREAM_PUB_QOS,
     STREAM_QOS_CHOICES,
     DynamicsTerms,
@@ -60,6 +64,7 @@ from .contract import (
 )
 from .kernels import read_joint_state
 from .loop_stats import LoopStats
+from .model_source import ModelSource, check_constants, payload_from_inertia
 from .node_params import (
     Param,
     declare_parameters,
@@ -80,8 +85,9 @@ PARAMS = [
     Param('rate_hz', 250.0, 'evaluation rate of A, B, C, g [Hz]', 'float', positive),
     Param('variant', 'full', "model: 'full' or 'abbreviated' (Tables A4-A7)", 'str',
           one_of('full', 'abbreviated')),
-    Param('constants', 'table_a3', "'table_a3' (printed) or 'measured' (Table A2 on the "
-          'measured parameters)', 'str', one_of('table_a3', 'measured')),
+    Param('constants', 'table_a3', "'table_a3' (printed), 'measured' (Table A2 on the "
+          'measured parameters) or the path of a constants file (identify)', 'str',
+          check_constants),
     Param('trigger', 'joint_state', "'joint_state' or 'timer' (module docstring)", 'str',
           one_of('joint_state', 'timer')),
     Param('joint_names', list(JOINT_NAMES), 'expected joint names, in model order', 'strs',
@@ -102,7 +108,8 @@ class DynamicsNode(Node):
     def __init__(self, **kwargs):
         super().__init__(DYNAMICS_NODE, **kwargs)
         p = declare_parameters(self, PARAMS)
-        self.model = ExplicitModel(p['variant'], p['constants'])
+        self.source = ModelSource(p['variant'], p['constants'])
+        self.model = self.source.model()
         self.period = 1.0 / p['rate_hz']
         self.state = JointStateInput(p['joint_names'], restart_after_s=p['state_timeout_s'])
         self.rejections = RejectionLog(self.get_logger().warn)
@@ -120,6 +127,7 @@ class DynamicsNode(Node):
         self.state_sub = self.create_subscription(JointState, JOINT_STATES_DECIMATED,
                                                   self._on_state, stream_qos(p['state_qos']),
                                                   raw=True)  # fmt: skip
+        self.create_subscription(Inertia, PAYLOAD, self._on_payload, LATCHED_QOS)
         if not self.by_state:
             self.create_timer(self.period, self._on_timer)
         if p['diagnostics_period_s'] > 0:
@@ -187,6 +195,16 @@ class DynamicsNode(Node):
             self.get_logger().warn(f'joint states arrive every {1e3 * (t - last):.1f} ms, '
                                    f'more slowly than rate_hz ({1e3 * self.period:.1f} ms): '
                                    "the terms follow the states' rate (arm_sim decimation?)")
+
+    def _on_payload(self, msg: Inertia) -> None:
+        """A load on link 6 (geometry_msgs/Inertia): the model with it from now on."""
+        try:
+            self.model = self.source.with_payload(*payload_from_inertia(msg))
+        except ValueError as exc:
+            self.rejections.reject('payload', str(exc), '; keeping the current model')
+            return
+        m, z, _, _ = self.source.payload
+        self.get_logger().info(f'payload {m:g} kg at z6 = {z:g} m: {self.model!r}')
 
     def _on_timer(self) -> None:
         self._evaluate(time.perf_counter())

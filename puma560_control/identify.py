@@ -59,7 +59,15 @@ from puma560_dynamics.identification import (
     save_constants,
 )
 
-from .contract import GOAL_QOS, JOINT_NAMES, JOINT_STATES, JOINT_TRAJECTORY, LATCHED_QOS, SERVO_NODE
+from .contract import (
+    GOAL_QOS,
+    JOINT_NAMES,
+    JOINT_STATES,
+    JOINT_TRAJECTORY,
+    LATCHED_QOS,
+    PAYLOAD,
+    SERVO_NODE,
+)
 from .identify_core import (
     PAYLOAD_POSES_DEG,
     Recording,
@@ -77,7 +85,6 @@ from .trajectory import PUMA560_LIMITS
 __all__ = ['main', 'parse_args', 'IdentifyClient', 'Session', 'record_excitation',
            'record_static_poses', 'PAYLOAD', 'goal_msg']
 
-PAYLOAD = 'payload'  # geometry_msgs/Inertia, published with contract.LATCHED_QOS
 # Every state, in order: the recording must not lose samples to a newer one (the
 # publisher is reliable, depth 1: contract.STREAM_PUB_QOS).
 RECORD_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)

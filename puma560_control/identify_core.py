@@ -40,6 +40,7 @@ from puma560_dynamics.identification import (
 )
 from puma560_dynamics.parameters import TABLE_A3
 
+from .model_source import payload_from_inertia  # noqa: F401  (re-exported)
 from .trajectory import PUMA560_LIMITS, JointLimits
 from .validation import joint_index, real_vector
 
@@ -374,31 +375,3 @@ def inertia_fields(estimate: PayloadEstimate) -> dict:
             'ixx': 0.0, 'ixy': 0.0, 'ixz': 0.0, 'iyy': 0.0, 'iyz': 0.0, 'izz': 0.0}
 
 
-def payload_from_inertia(msg) -> tuple[float, float, float, float]:
-    """
-    A geometry_msgs/Inertia-like message (``m``, ``com.x/y/z``, ``ixx`` ... ``izz``) as the
-    arguments of :func:`puma560_dynamics.identification.payload_constants`: (mass [kg],
-    com_z [m], inertia_xx [kg m^2], inertia_zz [kg m^2]). The explicit model represents a
-    load only with its centre of gravity on z6 and I_xx = I_yy, no products of inertia
-    (the appendix), so anything else is rejected with a ValueError naming it, as are
-    negative or non-finite values.
-    """
-    try:
-        vals = {k: float(getattr(msg, k)) for k in ('m', 'ixx', 'ixy', 'ixz', 'iyy', 'iyz',
-                                                      'izz')}  # fmt: skip
-        com = (float(msg.com.x), float(msg.com.y), float(msg.com.z))
-    except (AttributeError, TypeError, ValueError) as exc:
-        raise ValueError(f'not an Inertia message: {exc}') from None
-    if not all(math.isfinite(v) for v in (*vals.values(), *com)):
-        raise ValueError('payload values must be finite')
-    if vals['m'] < 0.0 or vals['ixx'] < 0.0 or vals['izz'] < 0.0:
-        raise ValueError('payload mass and inertias must be >= 0')
-    if com[0] != 0.0 or com[1] != 0.0:
-        raise ValueError(f'payload centre of gravity must be on the z6 axis (com.x = com.y '
-                         f'= 0), got ({com[0]:g}, {com[1]:g})')  # fmt: skip
-    if vals['ixy'] != 0.0 or vals['ixz'] != 0.0 or vals['iyz'] != 0.0:
-        raise ValueError('payload products of inertia (ixy, ixz, iyz) must be 0')
-    if not math.isclose(vals['ixx'], vals['iyy'], rel_tol=1e-9, abs_tol=1e-12):
-        raise ValueError(f'payload ixx must equal iyy, got {vals["ixx"]:g} and '
-                         f'{vals["iyy"]:g}')  # fmt: skip
-    return vals['m'], com[2], vals['ixx'], vals['izz']

@@ -296,6 +296,12 @@ class ServoCore:
                           f'(acceleration and jerk limits): the stop ends at '
                           f'{np.round(traj.final_position, 4).tolist()} rad')  # fmt: skip
 
+    def set_model(self, model: ExplicitModel) -> None:
+        """Use ``model`` for local evaluation from the next period on (a payload changed
+        it); the PD baselines keep the gains they started with."""
+        model.terms(np.zeros(6))  # compiled and finite before it is swapped in
+        self.model = model
+
     # -- lost joint states ---------------------------------------------------------------
     def watch(self, now: float | None = None) -> np.ndarray | None:
         """Steady-clock check for lost joint states (module docstring): the command to

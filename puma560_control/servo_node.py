@@ -38,6 +38,10 @@ commanded torque [N m]) as sensor_msgs/JointState, at most ``observation_rate_hz
 while somebody subscribes. Loop statistics (period, execution time, missed periods, tracking
 RMS) on ``/diagnostics`` once a second.
 
+The model (local evaluation, fallbacks, the gravity hold) has the ``constants`` of the
+parameter (Table A3, measured, or a file written by ``identify``) plus the payload last
+announced on ``payload`` (geometry_msgs/Inertia, latched; :mod:`model_source`).
+
 Goals arrive on ``joint_trajectory`` (trajectory_msgs/JointTrajectory) with
 joint_trajectory_controller's semantics (:mod:`puma560_control.trajectory`): joint names in
 any order, all six, checked points; a rejected goal is logged with the reason and changes
@@ -71,6 +75,7 @@ import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import Inertia
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
@@ -91,6 +96,8 @@ from .contract import (
     JOINT_NAMES,
     JOINT_STATES,
     JOINT_TRAJECTORY,
+    LATCHED_QOS,
+    PAYLOAD,
     SERVO_ERROR,
     SERVO_NODE,
     SERVO_REFERENCE,
@@ -105,6 +112,7 @@ from .contract import (
 from .control_law import MODES
 from .kernels import read_joint_state
 from .loop_stats import LoopStats
+from .model_source import ModelSource, check_constants, payload_from_inertia
 from .node_params import (
     Param,
     declare_parameters,
@@ -130,8 +138,8 @@ PARAMS = [
           'dynamics_terms', 'bool'),
     Param('variant', 'full', "model for local evaluation: 'full' or 'abbreviated'", 'str',
           one_of('full', 'abbreviated')),
-    Param('constants', 'table_a3', "constants for local evaluation: 'table_a3' or 'measured'",
-          'str', one_of('table_a3', 'measured')),
+    Param('constants', 'table_a3', "constants for local evaluation: 'table_a3', 'measured' "
+          'or the path of a constants file (identify)', 'str', check_constants),
     Param('stale_terms_s', 0.02, 'dynamics_terms older than this (5 periods at 250 Hz) are '
           'stale: evaluate locally [s]', 'float', positive),
     Param('state_timeout_s', 0.5, 'no valid joint_states for this long (steady clock): '
@@ -198,7 +206,7 @@ class ServoNode(Node):
             names=self.names, limits=limits, mode=p['mode'],
             natural_frequency=p['natural_frequency'], damping=p['damping'],
             nominal_configuration=p['nominal_configuration'], variant=p['variant'],
-            constants=p['constants'], local_model=p['local_model'],
+            constants=self._constants_arg(p['constants']), local_model=p['local_model'],
             stale_terms_s=p['stale_terms_s'], period_s=self.period,
             state_timeout_s=p['state_timeout_s'], hold_gravity_s=p['hold_gravity_s'],
             max_torque=p['max_torque'], dac_bits=p['dac_bits'], dac_enabled=p['dac_enabled'],
@@ -225,6 +233,8 @@ class ServoNode(Node):
         self.terms_sub = self.create_subscription(Float64MultiArray, DYNAMICS_TERMS,
                                                   self._on_terms, qos)  # fmt: skip
         self.create_subscription(JointTrajectory, JOINT_TRAJECTORY, self._on_goal, GOAL_QOS)
+        self.source = ModelSource(p['variant'], p['constants'])
+        self.create_subscription(Inertia, PAYLOAD, self._on_payload, LATCHED_QOS)
         if not self.by_state:
             self.create_timer(self.period, self._on_timer)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -283,6 +293,24 @@ class ServoNode(Node):
 
     def _on_goal(self, msg: JointTrajectory) -> None:
         self.core.accept_goal(msg.joint_names, points_of(msg.points))
+
+    @staticmethod
+    def _constants_arg(spec: str):
+        """The named sets by name (the model says which), a file's constants as such."""
+        return spec if spec in ('table_a3', 'measured') else ModelSource('full', spec).base
+
+    def _on_payload(self, msg: Inertia) -> None:
+        """A load on link 6 (geometry_msgs/Inertia): the local model (the stale-terms and
+        non-finite fallbacks, the gravity hold) with it from now on; the received terms
+        carry it once dynamics_node has it too."""
+        try:
+            model = self.source.with_payload(*payload_from_inertia(msg))
+        except ValueError as exc:
+            self.core.rejections.reject('payload', str(exc), '; keeping the current model')
+            return
+        self.core.set_model(model)
+        m, z, _, _ = self.source.payload
+        self.get_logger().info(f'payload {m:g} kg at z6 = {z:g} m: {model!r}')
 
     # -- the period --------------------------------------------------------------------
     def _on_timer(self) -> None:

@@ -160,3 +160,61 @@ def test_a_late_subscriber_receives_the_plants_robot_description(context):
     masses = [model.inertias[i].mass for i in range(1, model.njoints)]
     np.testing.assert_allclose(masses, plant_parameters(3, 1.0, 1.5, 0.05).masses(), rtol=0,
                                atol=1e-12)  # the plant's own (perturbed, loaded) arm
+
+
+def test_constants_from_a_file_and_bad_ones_named(context, tmp_path):
+    """``constants`` takes a constants file (identification's YAML) beside the two named
+    sets; a missing or malformed file is a bad parameter naming the reason."""
+    from puma560_dynamics import lumped_constants
+    from puma560_dynamics.identification import save_constants
+
+    k = lumped_constants(arm_sim.plant_parameters(2, 1.0, 0.0, 0.0))
+    path = tmp_path / 'identified.yaml'
+    save_constants(path, k, {'source': 'test'})
+    for cls in (dynamics_node.DynamicsNode, servo_node.ServoNode):
+        node = cls(context=context, parameter_overrides=[Parameter('constants',
+                                                                   value=str(path))])
+        try:
+            model = node.model if cls is dynamics_node.DynamicsNode else node.core.model
+            np.testing.assert_array_equal(np.array(model.k), np.array(k))
+        finally:
+            node.destroy_node()
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('constants: {I1: 1.0}\n')
+    for value, reason in ((str(tmp_path / 'none.yaml'), 'no constants file'),
+                          (str(bad), '')):  # fmt: skip
+        with pytest.raises(ValueError, match=rf'dynamics_node\.constants: .*{reason}'):
+            dynamics_node.DynamicsNode(context=context,
+                                       parameter_overrides=[Parameter('constants', value=value)])
+
+
+def test_payload_announced_at_run_time_reaches_both_models():
+    """A payload on ``payload`` (geometry_msgs/Inertia, latched) is added to the start-up
+    constants in dynamics_node and the servo (exactly payload_constants of Table A3); one
+    the model cannot represent (centre off the z6 axis) is rejected with its reason and
+    changes nothing; mass 0 restores the start-up model."""
+    from geometry_msgs.msg import Inertia, Vector3
+
+    from puma560_control.contract import LATCHED_QOS, PAYLOAD
+    from puma560_dynamics import table_a3_constants
+    from puma560_dynamics.identification import payload_constants
+
+    with LockstepLoop(servo={'state_timeout_s': 10.0}) as loop:
+        pub = loop.client.create_publisher(Inertia, PAYLOAD, LATCHED_QOS)  # as identify does
+        loop.run_until(0.01)
+        want = np.array(payload_constants(table_a3_constants(), 2.0, 0.05))
+        pub.publish(Inertia(m=2.0, com=Vector3(z=0.05)))
+        loop.spin_until(lambda: np.array_equal(np.array(loop.dynamics.model.k), want)
+                        and np.array_equal(np.array(loop.servo.core.model.k), want), 10.0)
+        pub.publish(Inertia(m=1.0, com=Vector3(x=0.01, z=0.05)))
+        loop.spin_until(lambda: loop.servo.core.rejections.total('payload') == 1
+                        and loop.dynamics.rejections.total('payload') == 1, 10.0)
+        assert 'on the z6 axis' in loop.servo.core.rejections.last_reason['payload']
+        np.testing.assert_array_equal(np.array(loop.dynamics.model.k), want)
+        loop.run_until(loop.time + 0.05)  # the loop ran on with the new terms
+        t = loop.servo.core.terms
+        np.testing.assert_array_equal(t.g, ExplicitModel('full', payload_constants(
+            table_a3_constants(), 2.0, 0.05)).g(t.q))  # fmt: skip
+        pub.publish(Inertia(m=0.0))
+        start = np.array(table_a3_constants())
+        loop.spin_until(lambda: np.array_equal(np.array(loop.dynamics.model.k), start), 10.0)
