@@ -35,6 +35,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -52,6 +53,7 @@ from puma560_control.harness import (  # noqa: E402
     LockstepLoop,
     tracking_stats,
 )
+from puma560_dynamics.friction import BREAKAWAY_TORQUE, VISCOUS_FRICTION  # noqa: E402
 
 DIVIDERS = (1, 2, 4, 8, 16, 32)
 SEEDS = (0, 1, 2, 3, 4)
@@ -131,9 +133,69 @@ def cases(quick: bool) -> list[dict]:
             servo={'friction_compensation': False},
         )
     )
+    # The feedforward's default constants are the simulator's own (Table 7 and the assumed
+    # viscous ones): the rows above compensate a perfectly known friction. The paper gives
+    # no tolerance for Table 7's breakaway torques; its measured parameters carry 5-25 %
+    # (Tables 4-6, A3), so the controller's friction off by 20 % either way:
+    for factor in (0.8, 1.2):
+        rows.append(
+            dict(
+                name=f'friction on, controller estimate x{factor:g}',
+                group='friction',
+                servo={'coulomb_friction': (factor * BREAKAWAY_TORQUE).tolist(),
+                       'viscous_friction': (factor * np.array(VISCOUS_FRICTION)).tolist()},
+            )
+        )
     rows.append(dict(name='pd_gravity baseline', group='baseline', servo={'mode': 'pd_gravity'}))
     rows.append(dict(name='pd baseline', group='baseline', servo={'mode': 'pd'}, dynamics=False))
+    for seed in (None,) if quick else (None, *SEEDS):  # identify's constants (issue 10)
+        plant = 'measured plant' if seed is None else f'plant perturbed, seed {seed}'
+        rows.append(dict(name=f'identified constants and friction, {plant}', group='identified',
+                         arm={} if seed is None else {'perturbation_seed': seed},
+                         identify=seed))  # fmt: skip
+    rows.append(dict(name='plant + 2 kg payload, estimated, against Table A3',
+                     group='identified', arm={'payload_mass': 2.0}, payload=True))
     return rows
+
+
+def identified_params(c: dict, tmp: Path) -> dict:
+    """For an 'identified' row: identify's procedure on its plant in lockstep (one period
+    of the optimised excitation, :mod:`bench_identification`) or, for the payload row, its
+    static poses; the constants file and friction for the servo and the dynamics node."""
+    import bench_identification as bi
+
+    from puma560_control.identify import record_excitation, record_static_poses
+    from puma560_control.identify_core import default_excitation, identify
+    from puma560_dynamics import ExplicitModel, table_a3_constants
+    from puma560_dynamics.identification import (
+        estimate_payload,
+        payload_constants,
+        save_constants,
+    )
+
+    path = tmp / f'{len(list(tmp.iterdir()))}.yaml'
+    servo = {}
+    with LockstepLoop(arm=c['arm']) as loop:
+        node, session = bi.attach(loop)
+        try:
+            if c.get('payload'):
+                poses, torques = record_static_poses(session)
+            else:
+                rec = record_excitation(session, default_excitation(seed=0), 1)
+        finally:
+            bi.detach(loop, node)
+    if c.get('payload'):
+        a3 = table_a3_constants()
+        mass, com_z = estimate_payload(poses, torques, ExplicitModel('full', a3))
+        save_constants(path, payload_constants(a3, mass, com_z), {'payload_kg': mass})
+        c['note'] = f'estimated {mass:.3f} kg at z6 = {com_z:.4f} m'
+    else:
+        f = identify(rec)
+        save_constants(path, f, {'source': 'bench_control_quality'})
+        servo = {'coulomb_friction': np.maximum(f.friction.coulomb, 0.0).tolist(),
+                 'viscous_friction': np.maximum(f.friction.viscous, 0.0).tolist(),
+                 'stiction_velocity': float(f.friction.velocity_scale)}  # fmt: skip
+    return {'servo': {**servo, 'constants': str(path)}, 'dynamics': {'constants': str(path)}}
 
 
 def run_case(arm=None, servo=None, dynamics=None) -> tuple[dict, dict, np.ndarray]:
@@ -178,8 +240,11 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     results = []
     rows = cases(args.quick)
+    tmp = Path(tempfile.mkdtemp(prefix='quality_constants_'))
     for k, c in enumerate(rows):
         t = time.perf_counter()
+        if c['group'] == 'identified':
+            c.update(identified_params(c, tmp))
         rec, stats, ages = run_case(c.get('arm'), c.get('servo'), c.get('dynamics'))
         st = tracking_stats(rec)
         r = {**{key: c.get(key) for key in ('name', 'group', 'divider', 'arm', 'servo',
@@ -187,6 +252,7 @@ def main(argv=None) -> int:
              'max_rad': st['max'].tolist(), 'rms_rad': st['rms'].tolist(),
              'overall_rms_rad': overall_rms(st), 'periods': int(len(rec['t'])),
              't_end_s': float(rec['t'][-1]), 'stats': stats,
+             'note': c.get('note', ''),
              'terms_age_mean_s': float(ages.mean()) if ages.size else None,
              'terms_age_max_s': float(ages.max()) if ages.size else None,
              'wall_s': time.perf_counter() - t}  # fmt: skip

@@ -21,10 +21,8 @@ measured parameters, and ``perturbation_seed`` 0-4: within the paper's tolerance
 3. closed loop: the standard motion (harness.run_standard_motion's schedule), servo and
    dynamics node given (a) the plant's own constants ``lumped_constants(plant_parameters(
    seed))`` ("knows the plant"; friction: the servo's defaults, which are the plant's) and
-   (b) the identified constants and friction. Until the nodes take a ``constants: <path>``
-   parameter, the constants are set after ``LockstepLoop(...)`` is built:
-   ``loop.dynamics.model = loop.servo.core.model = ExplicitModel('full', constants)`` (the
-   first period, at t = 0 at rest, may still use Table A3).
+   (b) the identified constants and friction, each through the nodes' ``constants``
+   parameter (a constants file, as ``identify --out`` writes it).
 
 Payload: the measured plant with ``payload_mass`` 2 kg at ``payload_com_z`` 0.05 m; the
 controller uses the printed Table A3 constants as in the control quality map. The five
@@ -67,6 +65,7 @@ from puma560_dynamics.identification import (  # noqa: E402
     estimate_payload,
     payload_constants,
     regressor,
+    save_constants,
 )
 
 SEEDS = (None, 0, 1, 2, 3, 4)  # None: the measured parameters
@@ -122,23 +121,29 @@ def filter_floor(theta: np.ndarray, s: dict) -> float:
 
 
 def standard_motion(arm: dict, constants, friction=None) -> dict:
-    """The standard motion with the servo and dynamics node using ``constants`` (and the
-    servo's friction feedforward ``friction``, else its defaults); returns the record."""
+    """The standard motion with the servo and dynamics node given ``constants`` through
+    their ``constants`` parameter (a constants file, as ``identify --out`` writes it) and
+    the servo's friction feedforward ``friction`` (else its defaults); returns the record."""
+    import tempfile
+
     servo = {}
     if friction is not None:
         servo = {'coulomb_friction': np.maximum(friction.coulomb, 0.0).tolist(),
                  'viscous_friction': np.maximum(friction.viscous, 0.0).tolist(),
-                 'friction_velocity': float(friction.velocity_scale)}  # fmt: skip
-    with LockstepLoop(arm=arm, servo=servo) as loop:
-        model = ExplicitModel('full', constants)
-        loop.dynamics.model = model
-        loop.servo.core.model = model  # the servo's local model (first period, stale terms)
-        for t, target, duration in STANDARD_SCHEDULE:
-            loop.run_until(t)
-            if loop.send_goal([target], [duration], degrees=True) != 'accepted':
-                raise RuntimeError('the standard goal was rejected')
-        loop.run_until(STANDARD_END)
-        return loop.record()
+                 'stiction_velocity': float(friction.velocity_scale)}  # fmt: skip
+    with tempfile.TemporaryDirectory() as tmp:
+        path = str(Path(tmp) / 'constants.yaml')
+        save_constants(path, constants, {'source': 'bench_identification'})
+        servo['constants'] = path
+        with LockstepLoop(arm=arm, servo=servo, dynamics={'constants': path}) as loop:
+            if not np.array_equal(np.array(loop.servo.core.model.k), np.array(constants)):
+                raise RuntimeError('the constants did not reach the servo')
+            for t, target, duration in STANDARD_SCHEDULE:
+                loop.run_until(t)
+                if loop.send_goal([target], [duration], degrees=True) != 'accepted':
+                    raise RuntimeError('the standard goal was rejected')
+            loop.run_until(STANDARD_END)
+            return loop.record()
 
 
 def quantised(rec, resolution: float = ENCODER_RESOLUTION) -> dict:

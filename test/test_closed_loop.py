@@ -6,12 +6,21 @@ parameters, friction on) with the default controller (printed Table A3 constants
 
 Measured on this machine (README, "Results"), in degrees, max / RMS over the 6 s:
 computed torque 0.020 / 0.0060 (joint 1, the worst), all joints RMS 0.0025; pd 0.23 overall
-RMS (gravity sag on joint 2); pd_gravity 0.054. Thresholds below leave a margin of ~5x.
+RMS (gravity sag on joint 2); pd_gravity 0.054.
+
+The computed-torque bound is derived, not measured (:func:`error_bound`): with the
+controller's model (Table A3) against the plant's (measured), the error obeys per joint
+e'' + kv e' + kp e = f, f = A_ctrl^-1 (Gamma_plant - Gamma_ctrl) along the reference, plus
+the D/A's half step; critically damped, the impulse response t exp(-wn t) is positive, so
+|e| <= max |f| / kp exactly. Neglected: (A_plant - A_ctrl) e'', terms up to 4 ms old, the
+friction feedforward on the reference velocity; the runs stay within 0.6-1.3x the bound,
+the test allows 2x.
 """
 
 import numpy as np
 import pytest
 
+from puma560_control.control_law import gains_from_bandwidth
 from puma560_control.dac import DAC
 from puma560_control.harness import (
     STANDARD_TARGET_DEG,
@@ -20,12 +29,25 @@ from puma560_control.harness import (
     tracking_stats,
     trajectory_msg,
 )
+from puma560_dynamics import ExplicitModel
 
 pytestmark = pytest.mark.closed_loop
 
 
 def overall_rms(rec) -> float:
     return float(np.sqrt(np.mean(tracking_stats(rec)['rms'] ** 2)))
+
+
+def error_bound(q_ref, qd_ref, qdd_ref) -> np.ndarray:
+    """Per joint [rad]: max |f| / kp + the D/A's half step through A_ctrl^-1, over the
+    given reference samples (module docstring); the shipped gains (25/40 rad/s, zeta 1)."""
+    plant, ctrl = ExplicitModel('full', 'measured'), ExplicitModel('full', 'table_a3')
+    a_inv = np.linalg.inv(ctrl.A(q_ref))
+    f = np.einsum('nij,nj->ni', a_inv, plant.torque(q_ref, qd_ref, qdd_ref)
+                  - ctrl.torque(q_ref, qd_ref, qdd_ref))  # fmt: skip
+    dac = np.einsum('nij,j->ni', np.abs(a_inv), DAC().lsb / 2)
+    kp, _ = gains_from_bandwidth([25.0, 25.0, 25.0, 40.0, 40.0, 40.0], 1.0)
+    return (np.abs(f).max(axis=0) + dac.max(axis=0)) / kp
 
 
 @pytest.fixture(scope='module')
@@ -42,13 +64,16 @@ def test_computed_torque_tracks_and_settles(runs):
     rec = runs['computed_torque']
     assert rec['t'][-1] >= 5.99  # every period of the 6 s was controlled
     stats = tracking_stats(rec)
-    assert np.rad2deg(stats['max']).max() < 0.1
-    assert np.rad2deg(stats['rms']).max() < 0.03
-    # at the target (hold phase, t in [2.5, 3.0] s) and back at zero at the end
+    bound = error_bound(rec['q_ref'], rec['qd_ref'], rec['qdd_ref'])
+    assert np.all(stats['max'] <= 2.0 * bound), (stats['max'], bound)
+    # at rest at the target (hold phase, t in [2.5, 3.0] s) and back at zero at the end:
+    # within the same bound (at rest the regularised Coulomb friction acts as a damping
+    # tau_c / v_s, 315 N m s/rad on joint 1, and the last error creeps out over tenths of a
+    # second, so there is no tighter static bound)
     hold = (rec['t'] > 2.5) & (rec['t'] < 3.0)
-    np.testing.assert_allclose(np.rad2deg(rec['q'][hold]), np.tile(STANDARD_TARGET_DEG,
-                               (hold.sum(), 1)), atol=0.05)  # fmt: skip
-    np.testing.assert_allclose(np.rad2deg(rec['q'][-1]), 0.0, atol=0.02)
+    target = np.deg2rad(STANDARD_TARGET_DEG)
+    assert np.all(np.abs(rec['q'][hold] - target) <= 2.0 * bound)
+    assert np.all(np.abs(rec['q'][-1]) <= 2.0 * bound), (rec['q'][-1], bound)
     assert np.abs(rec['qd'][-1]).max() < 1e-3  # settled [rad/s]
 
 

@@ -43,12 +43,13 @@ def test_explicit_equals_rne_elementwise(full, rne):
 
 
 def test_separate_methods_match_terms(full, rne):
+    """A and g have kernels of their own (explicit: _A_many, _g_many; RNE: columns of the
+    torque with unit qdd, the torque at rest): they must equal the terms. (B and C are the
+    terms' own blocks, so there is nothing separate to compare.)"""
     q, _, _ = random_states(20, seed=2)
     for model in (full, rne):
-        A, B, C, g = model.terms(q)
+        A, _, _, g = model.terms(q)
         np.testing.assert_allclose(model.A(q), A, rtol=0, atol=ATOL)
-        np.testing.assert_allclose(model.B(q), B, rtol=0, atol=ATOL)
-        np.testing.assert_allclose(model.C(q), C, rtol=0, atol=ATOL)
         np.testing.assert_allclose(model.g(q), g, rtol=0, atol=ATOL)
 
 
@@ -75,11 +76,47 @@ def test_explicit_equals_rne_for_other_parameters(seed):
 
 @pytest.mark.parametrize('variant', ['full', 'abbreviated'])
 @pytest.mark.parametrize('constants', ['measured', 'table_a3'])
-def test_A_symmetric_positive_definite(variant, constants):
+def test_A_positive_definite_above_the_motor_inertias(variant, constants):
+    """A = (the links' part, positive semidefinite: a kinetic energy) + diag(Im), so by
+    Weyl's inequality its smallest eigenvalue is at least the smallest motor inertia
+    (Table A3: Im5 = 0.179). The abbreviated model drops small terms, so it may fall below
+    that by their size (1 % of the largest, section 3): 1e-3 of slack."""
     q, _, _ = random_states(500, seed=4)
     A = ExplicitModel(variant, constants).A(q)
-    np.testing.assert_array_equal(A, np.swapaxes(A, 1, 2))
-    assert np.linalg.eigvalsh(A).min() > 0.1  # the motor inertias alone are >= 0.179
+    im_min = min(MEASURED.motor_inertia)
+    slack = 0.0 if variant == 'full' else 1e-3
+    assert np.linalg.eigvalsh(A).min() >= im_min - slack - 1e-12
+
+
+@pytest.mark.parametrize('params', [MEASURED, MEASURED.perturbed(3).with_payload(
+    2.0, r_z=0.05, inertia_xx=1e-3, inertia_zz=5e-4)], ids=['measured', 'perturbed+payload'])
+def test_A_is_the_kinetic_energy_of_the_links(params):
+    """1/2 qd^T A qd equals the kinetic energy summed link by link from the kinematics
+    alone (Table A1 frames, Tables 4-6: 1/2 m |v_c|^2 + 1/2 w^T R I R^T w, velocities by
+    central differences of the poses along qd) plus the motors' 1/2 Im qd_i^2: an
+    independent derivation of the whole of A (eq. 2). Central differences with h = 1e-6 s
+    leave ~h^2 |d^3 x/dt^3| ~ 1e-11 m/s; 1e-8 J covers it."""
+    from puma560_dynamics.kinematics import link_transforms
+
+    model = ExplicitModel('full', 'measured', params=params)
+    rng = np.random.default_rng(21)
+    m, com, inertia = params.masses(), params.coms(), params.inertias()
+    h = 1e-6
+    for _ in range(20):
+        q = rng.uniform(-np.pi, np.pi, 6)
+        qd = rng.uniform(-2.0, 2.0, 6)
+        Tp, Tm = link_transforms(q + h * qd, params), link_transforms(q - h * qd, params)
+        T = link_transforms(q, params)
+        ke = 0.5 * np.dot(params.motor_inertia, qd**2)
+        for i in range(6):
+            cp = Tp[i, :3, :3] @ com[i] + Tp[i, :3, 3]
+            cm = Tm[i, :3, :3] @ com[i] + Tm[i, :3, 3]
+            v = (cp - cm) / (2 * h)
+            W = (Tp[i, :3, :3] - Tm[i, :3, :3]) / (2 * h) @ T[i, :3, :3].T  # [w]x
+            w = np.array([W[2, 1], W[0, 2], W[1, 0]])
+            R = T[i, :3, :3]
+            ke += 0.5 * m[i] * v @ v + 0.5 * w @ (R @ np.diag(inertia[i]) @ R.T) @ w
+        np.testing.assert_allclose(0.5 * qd @ model.A(q) @ qd, ke, rtol=0, atol=1e-8)
 
 
 def _dA(model, q, h=1e-6):

@@ -28,13 +28,18 @@ import numpy as np  # noqa: E402
 
 
 def save(path: str, quick: bool) -> int:
-    import rclpy.logging as rlog
-    from bench_control_quality import cases, run_case
+    import tempfile
 
-    for name in ('arm_sim', 'servo_node', 'dynamics_node'):
+    import rclpy.logging as rlog
+    from bench_control_quality import cases, identified_params, run_case
+
+    for name in ('arm_sim', 'servo_node', 'dynamics_node', 'identify'):
         rlog.set_logger_level(name, rlog.LoggingSeverity.ERROR)
     out = {}
+    tmp = Path(tempfile.mkdtemp(prefix='fingerprint_'))
     for k, c in enumerate(cases(quick)):
+        if c['group'] == 'identified':
+            c.update(identified_params(c, tmp))
         rec, _, _ = run_case(c.get('arm'), c.get('servo'), c.get('dynamics'))
         for key in ('t', 'q', 'q_ref', 'command'):
             out[f'{k:02d}|{c["name"]}|{key}'] = rec[key]
