@@ -26,11 +26,16 @@ the paper has no friction, but Table 7 gives each joint's breakaway torque, so t
 add tau_c tanh(qd_ref / v_s) + b qd_ref, evaluated on the *reference* velocity (a
 feedforward: no feedback of the noisy measured velocity through a discontinuous term).
 
-Suggested parameters (servo_node):
+The servo's parameters for these (config/puma560.yaml, servo_node):
 
-    control_mode: computed_torque          # computed_torque | pd_gravity | pd
-    wn_rad_s: [31.4, 31.4, 31.4, 31.4, 31.4, 31.4]   # natural frequency [rad/s] (5 Hz)
+    mode: computed_torque                             # computed_torque | pd_gravity | pd
+    natural_frequency: [25.0, 25.0, 25.0, 40.0, 40.0, 40.0]   # wn [rad/s] (NOT Hz)
     damping: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]           # zeta [-]
+    nominal_configuration: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]     # q [rad] of the PD gains' a_ii
+    friction_compensation: true                       # the feedforward below
+    coulomb_friction: [6.3, 5.5, 2.6, 1.3, 1.0, 1.2]  # tau_c [N m], Table 7
+    viscous_friction: [2.0, 2.0, 1.0, 0.3, 0.3, 0.3]  # b [N m s/rad], assumed
+    stiction_velocity: 0.02                           # v_s [rad/s]
 """
 
 from __future__ import annotations
