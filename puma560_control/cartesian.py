@@ -71,6 +71,7 @@ __all__ = [
     'PoseRejected',
     'PoseTarget',
     'validate_pose',
+    'tool_transform',
     'CartesianLimits',
     'CARTESIAN_LIMITS',
     'CartesianState',
@@ -86,7 +87,7 @@ BASE_FRAME = 'base_link'
 QUATERNION_TOLERANCE = 1e-3
 
 # PoseRejected.reason values.
-REASONS = ('quaternion', 'frame', 'position', 'start', 'unreachable', 'singularity',
+REASONS = ('quaternion', 'frame', 'position', 'state', 'start', 'unreachable', 'singularity',
            'joint_limit', 'joint_rate', 'planning')  # fmt: skip
 
 
@@ -158,6 +159,23 @@ def validate_pose(position, orientation, frame_id: str = BASE_FRAME,
     p.setflags(write=False)
     q.setflags(write=False)
     return PoseTarget(p, q, frame_id)
+
+
+def tool_transform(values, tolerance: float = QUATERNION_TOLERANCE) -> np.ndarray:
+    """
+    The tool offset T_6t (4, 4) from 7 values: the tool frame's origin in frame 6 (3,) [m]
+    and its orientation as a quaternion (x, y, z, w) (normalised; | |q| - 1 | <= tolerance).
+    The ``tool_offset`` parameter of dynamics_node and servo_node. ValueError if malformed.
+    """
+    v = real_vector(values, 'tool_offset', 7)
+    n = float(np.linalg.norm(v[3:]))
+    if abs(n - 1.0) > tolerance:
+        raise ValueError(f'tool_offset quaternion (values 4-7) must be a unit quaternion, '
+                         f'|q| = {n:.6g}')  # fmt: skip
+    T = np.eye(4)
+    T[:3, :3] = matrix_from_quat(v[3:] / n)
+    T[:3, 3] = v[:3]
+    return T
 
 
 @dataclass(frozen=True)

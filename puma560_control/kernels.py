@@ -22,9 +22,10 @@ import numpy as np
 from numba import njit
 
 import puma560_dynamics._jit  # noqa: F401  (sets the numba cache directory first)
+from puma560_dynamics.operational import _osc_into
 
-__all__ = ['MODE_CODES', 'servo_command', 'dac_command', 'read_joint_state',
-           'read_float64_array']  # fmt: skip
+__all__ = ['MODE_CODES', 'servo_command', 'cartesian_command', 'dac_command',
+           'read_joint_state', 'read_float64_array']  # fmt: skip
 
 MODE_CODES = {'computed_torque': 0, 'pd_gravity': 1, 'pd': 2}
 
@@ -76,6 +77,48 @@ def servo_command(mode, A, B, C, g, q, qd, q_ref, qd_ref, qdd_ref, kp, kv, kp_jo
     for i in range(6):
         tau[i] = t[i]
         if not np.isfinite(t[i]):
+            return -1
+    return 1 if dac_command(tau, max_torque, lsb, code_min, code_max, dac_enabled, command) else 0
+
+
+@njit(cache=True)
+def cartesian_command(geom, tool, q, qd, pd, quatd, vd, ad, kp, kv, J, Lam, D, E, Jbar, B, C,
+                      g, friction, coulomb, viscous, v_s, max_torque, lsb, code_min, code_max,
+                      dac_enabled, tau, err, q_ref, qd_ref, qdd_ref, command):  # fmt: skip
+    """
+    One period of a Cartesian reference under the operational-space law: the law of
+    :func:`puma560_dynamics.operational.osc_torque` (FK at q included, e and edot into
+    ``err`` (12,)), plus the friction feedforward on qd_ref = Jbar xd_d (if ``friction``) into
+    ``tau`` (6,) [N m], then saturation and the D/A into ``command`` (6,) [N m], as
+    :class:`cartesian_law.CartesianLaw` does in numpy.
+
+    Also the joint-space image of the reference, for observation and records: ``q_ref`` =
+    q + Jbar e (the configuration that removes the task error, to first order), ``qd_ref`` =
+    Jbar xd_d and ``qdd_ref`` = Jbar (xdd_d - Jd qd) [rad, rad/s, rad/s^2] (6,) each.
+
+    Returns 0, 1 (some joint saturated) or -1 (the torque is not finite; ``command``
+    untouched), as :func:`servo_command`.
+    """
+    _osc_into(geom, tool, q, qd, pd, quatd, vd, ad, kp, kv, J, Lam, D, E, B, C, g, tau, err)
+    qq = qd * qd
+    vp = qd[_PJ] * qd[_PK]
+    h = ad - (D @ vp + E @ qq)  # xdd_d - Jd qd
+    for i in range(6):
+        a = 0.0
+        b = 0.0
+        c = 0.0
+        for j in range(6):
+            a += Jbar[i, j] * err[j]
+            b += Jbar[i, j] * vd[j]
+            c += Jbar[i, j] * h[j]
+        q_ref[i] = q[i] + a
+        qd_ref[i] = b
+        qdd_ref[i] = c
+    if friction:
+        for i in range(6):
+            tau[i] += coulomb[i] * np.tanh(qd_ref[i] / v_s) + viscous[i] * qd_ref[i]
+    for i in range(6):
+        if not np.isfinite(tau[i]):
             return -1
     return 1 if dac_command(tau, max_torque, lsb, code_min, code_max, dac_enabled, command) else 0
 

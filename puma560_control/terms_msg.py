@@ -32,7 +32,10 @@ _SIZE = sum(n for _, n in BLOCKS)
 
 @dataclass(frozen=True)
 class DynamicsTerms:
-    """Configuration-dependent terms: stamp [s], q (6,), A (6,6), B (6,15), C (6,6), g (6,)."""
+    """Configuration-dependent terms: stamp [s], q (6,), A (6,6), B (6,15), C (6,6), g (6,);
+    and, from a configuration node in the same process that computes them, the task-space
+    terms at the same q (:class:`puma560_dynamics.operational.TaskTerms`; None otherwise:
+    over topics they travel as their own ``task_terms`` message, :mod:`task_terms`)."""
 
     stamp: float
     q: np.ndarray
@@ -40,6 +43,7 @@ class DynamicsTerms:
     B: np.ndarray
     C: np.ndarray
     g: np.ndarray
+    task: object = None
 
 
 def check_terms(A, B, C, g, q, stamp) -> None:

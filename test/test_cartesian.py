@@ -28,8 +28,7 @@ from puma560_control.cartesian import (
     joint_to_cartesian,
     validate_pose,
 )
-from puma560_control.cartesian_law import CartesianLaw, cartesian_gains
-from puma560_control.cartesian_servo import ServoCore
+from puma560_control.servo_core import Log, ServoConfig, ServoCore
 from puma560_control.task_terms import SIZE, layout, pack, unpack
 from puma560_control.trajectory import PUMA560_LIMITS, GoalRejected, TrajectoryPoint, validate_goal
 from puma560_dynamics import ExplicitModel
@@ -178,7 +177,7 @@ def test_rejected_when_ruckig_cannot_plan():
 
 
 def test_reasons_are_documented():
-    assert set(REASONS) == {'quaternion', 'frame', 'position', 'start', 'unreachable',
+    assert set(REASONS) == {'quaternion', 'frame', 'position', 'state', 'start', 'unreachable',
                             'singularity', 'joint_limit', 'joint_rate', 'planning'}  # fmt: skip
 
 
@@ -312,25 +311,31 @@ def test_joint_cartesian_conversions_round_trip():
 
 
 def core(q0=Q0):
-    law = CartesianLaw(KIN, *cartesian_gains())
-    c = ServoCore(KIN, PLANNER, law, np.full(6, 625.0), np.full(6, 50.0), q0=q0)
-    model = ExplicitModel('full', 'table_a3')
-    A, B, C, g = model.terms(q0)
-    c.set_terms(A, B, C, g, task_terms(KIN, A, q0))
+    """The servo's real core, holding q0 from t = 0."""
+    c = ServoCore(ServoConfig(names=NAMES, limits=PUMA560_LIMITS),
+                  Log(lambda m: None, lambda m: None, lambda m: None), clock=lambda: 0.0)
+    at(c, 0.0, q0)
     return c
+
+
+def at(c, t, q=Q0):
+    """Give the core a measured state stamped t [s] (the time a goal then starts at)."""
+    assert c.accept_state_values(np.array(q, dtype=float), np.zeros(6), round(t * 1e9))
 
 
 def test_joint_goal_replaces_cartesian_motion_without_jump():
     c = core()
-    c.send_pose(target(), 0.0)
+    c.send_pose(target())
     t_r = 1.0
-    before = c.joint_reference(t_r - DT)
-    at = c.joint_reference(t_r)
+    at(c, t_r - DT)
+    before = c.joint_start(t_r - DT)
+    at(c, t_r)
+    at_r = c.joint_start(t_r)
     goal = validate_goal(NAMES, [TrajectoryPoint(list(Q0), [], [], 1.5)], NAMES, PUMA560_LIMITS)
-    traj = c.send_joint_goal(goal, t_r)
-    assert c.kind == 'joint'
+    traj = c.send_joint_goal(goal)
+    assert not c.cartesian
     assert not traj.start_clamped  # the Cartesian path kept the joint rates within limits
-    for x, y in zip(at, traj.sample(t_r), strict=True):
+    for x, y in zip(at_r, traj.sample(t_r), strict=True):
         np.testing.assert_allclose(x, y, rtol=0, atol=1e-12)
     after = traj.sample(t_r + DT)
     lim = PUMA560_LIMITS
@@ -349,32 +354,37 @@ def test_cartesian_goal_replaces_joint_motion_without_jump():
     c = core()
     q1 = Q0 + np.deg2rad([10.0, 5.0, -5.0, 10.0, -10.0, 20.0])
     goal = validate_goal(NAMES, [TrajectoryPoint(list(q1), [], [], 1.5)], NAMES, PUMA560_LIMITS)
-    jt = c.send_joint_goal(goal, 0.0)
+    jt = c.send_joint_goal(goal)
     t_r = 0.7
-    ct = c.send_pose(target(), t_r)
-    assert c.kind == 'cartesian'
+    at(c, t_r, jt.sample(t_r)[0])
+    ct = c.send_pose(target())
+    assert c.cartesian and c.traj is ct
     s_joint = joint_to_cartesian(KIN, *jt.sample(t_r))
     for x, y in zip(s_joint, ct.sample(t_r), strict=True):
         np.testing.assert_allclose(x, y, rtol=0, atol=1e-12)
-    for x, y in zip(c.joint_reference(t_r), jt.sample(t_r), strict=True):
+    for x, y in zip(c.joint_start(t_r), jt.sample(t_r), strict=True):
         np.testing.assert_allclose(x, y, rtol=0, atol=1e-9)
 
 
 def test_rejected_goals_change_nothing():
     c = core()
-    active = c.send_pose(target(), 0.0)
+    active = c.send_pose(target())
+    at(c, 0.5)
     for make in (far_target, through_column, wrist_flip, near_stretch, past_joint5_limit):
         with pytest.raises(PoseRejected):
-            c.send_pose(make(), 0.5)
-        assert c.active is active
+            c.send_pose(make())
+        assert c.traj is active
+        assert not c.accept_pose(make().position, make().orientation)
+        assert c.traj is active
     # a joint goal whose waypoint velocity carries joint 5 past its limit
     q_end = Q0.copy()
     q_end[4] = math.radians(99.0)
     bad = validate_goal(NAMES, [TrajectoryPoint(list(q_end), [0.0] * 4 + [-3.9, 0.0], [], 1.0)],
                         NAMES, PUMA560_LIMITS)  # fmt: skip
     with pytest.raises(GoalRejected, match='joint 5'):
-        c.send_joint_goal(bad, 0.5)
-    assert c.active is active
+        c.send_joint_goal(bad)
+    assert c.traj is active
+    assert c.stats['poses'] == 1 and c.stats['rejected_poses'] == 5
 
 
 # -- task_terms layout ---------------------------------------------------------------------

@@ -1,7 +1,8 @@
 """
-Operational-space control in closed loop, ROS-free (puma560_control.cartesian_servo):
-the plant on the measured parameters with friction, RK4 at 1 kHz; the controller's model
-ExplicitModel('full', 'table_a3'), terms at 250 Hz, the law every period, 12-bit D/A.
+Operational-space control in closed loop, ROS-free (puma560_control.cartesian_servo: the
+servo's real core, servo_core.ServoCore, on the plant): the plant on the measured parameters
+with friction, RK4 at 1 kHz; the controller's model ExplicitModel('full', 'table_a3'), terms
+at 250 Hz, the law every period, 12-bit D/A.
 
 The issue's tolerances: the target is reached within 0.1 mm and 0.01 deg, and the wrist
 centre stays within 0.5 mm of the straight line during the motion (the tool frame is frame 6
@@ -100,7 +101,7 @@ def test_linear_decoupled_error_dynamics_with_a_perfect_model():
     e0, a0 = 1e-3, math.radians(0.5)
     hold = CartesianTrajectory.hold(T[:3, 3] + [e0, 0.0, 0.0],
                                     quat_from_matrix(exp_so3([0.0, 0.0, a0]) @ T[:3, :3]))
-    loop.core.active = hold  # a step of the reference: 1 mm along x, 0.5 deg about z
+    loop.core.traj = hold  # a step of the reference: 1 mm along x, 0.5 deg about z
     loop.run_until(0.3)
     rec = loop.record()
     t = rec['t']
@@ -126,7 +127,7 @@ def test_near_the_wrist_singularity_tracked_with_bounded_torque():
     with pytest.raises(PoseRejected, match='wrist singularity') as exc:
         loop.send_pose(goal_pose(loop.kin, q, np.zeros(3), np.zeros(3)))
     assert exc.value.reason == 'singularity'
-    assert loop.core.kind == 'joint'  # still the initial hold
+    assert not loop.core.cartesian  # still the initial hold
     q[4] = math.radians(7.0)
     tgt = goal_pose(loop.kin, q, np.zeros(3), np.zeros(3))
     traj = loop.send_pose(tgt)
