@@ -36,6 +36,10 @@ dynamics_node:
     state_qos: best_effort           # best_effort | reliable
     state_timeout_s: 0.5             # no valid state this long: a restarted stream is taken
     diagnostics_period_s: 1.0        # [s]
+    task_terms: true                 # also publish task_terms (operational space, same stamp)
+    tool_offset: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]   # tool in frame 6: x y z [m], qx qy qz qw
+    damping_onset: [0.17364817766693033, 0.2, 0.1]    # wrist |sin q5| (10 deg), elbow, shoulder [m]
+    max_damping: 0.1                 # delta at a singularity [-]
     thread_priority: 0
     cpu_affinity: []
 
@@ -71,5 +75,23 @@ servo_node:
     observation_rate_hz: 250.0       # ~/reference, ~/error while subscribed [Hz]
     diagnostics_period_s: 1.0        # [s]
     log_period_s: 5.0                # status line period [s]; 0: never
+    # Cartesian targets (target_pose) and the operational-space law
+    cartesian_tracking: operational  # operational (Khatib's law) | joint (IK, then `mode`)
+    cartesian_natural_frequency: [25.0, 25.0, 25.0, 40.0, 40.0, 40.0]   # x y z rx ry rz [rad/s]
+    cartesian_damping: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]
+    cartesian_max_velocity: 0.3      # [m/s] per path axis
+    cartesian_max_acceleration: 0.6  # [m/s^2]
+    cartesian_max_jerk: 3.0          # [m/s^3]
+    cartesian_max_angular_velocity: 1.0       # [rad/s]
+    cartesian_max_angular_acceleration: 2.5   # [rad/s^2]
+    cartesian_max_angular_jerk: 12.0          # [rad/s^3]
+    singularity_reject: [0.08715574274765817, 0.1, 0.05]   # wrist |sin q5| (5 deg), elbow, shoulder [m]
+    damping_onset: [0.17364817766693033, 0.2, 0.1]        # as dynamics_node's
+    max_damping: 0.1                 # as dynamics_node's
+    path_check_dt: 0.01              # [s]
+    max_replans: 4
+    target_frames: [base_link]
+    quaternion_tolerance: 0.001
+    tool_offset: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]   # as dynamics_node's
     thread_priority: 0
     cpu_affinity: []

@@ -15,8 +15,13 @@ topic                       type                                       publisher
 ``joint_states/decimated``  the same messages, every ``decimation``-th  arm_sim
 ``effort_commands``         std_msgs/Float64MultiArray, 6 values [N m] servo_node
 ``dynamics_terms``          std_msgs/Float64MultiArray (:mod:`terms_msg`) dynamics_node
+``task_terms``              std_msgs/Float64MultiArray (:mod:`task_terms`) dynamics_node
 ``joint_trajectory``        trajectory_msgs/JointTrajectory            send_goal, clients
+``target_pose``             geometry_msgs/PoseStamped: the tool frame  send_goal, clients
+                            in ``base_link`` (frame 0 of Table A1)
 ``~/reference``, ``~/error`` sensor_msgs/JointState (servo_node's)     servo_node
+``~/cartesian_error``       std_msgs/Float64MultiArray                 servo_node
+                            (:data:`CARTESIAN_ERROR_BLOCKS`)
 ``/diagnostics``            diagnostic_msgs/DiagnosticArray, 1 Hz      every loop
 ``/clock``                  rosgraph_msgs/Clock (lockstep only)        arm_sim
 ==========================  =========================================  ===================
@@ -27,6 +32,9 @@ newest sample; the sensor-data choice of robot_state_publisher and RViz for join
 in real time, ``reliable`` (depth 10: every sample in order) in lockstep simulation, where
 a lost sample would cost a timeout and a burst of bad messages must not push a valid one
 out of the queue before it was checked. Goals are reliable, depth 10, so none is dropped.
+``dynamics_terms`` and ``task_terms`` are reliable, depth 1 (the servo wants the newest).
+``target_pose`` is reliable, depth 1 (:data:`POSE_QOS`): each target replaces the previous
+one, so of streamed targets only the newest matters.
 """
 
 from __future__ import annotations
@@ -39,16 +47,18 @@ from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
+from .task_terms import BLOCKS as TASK_TERMS_BLOCKS
 from .terms_msg import BLOCKS, DynamicsTerms, check_terms, pack_terms, unpack_terms
 
 __all__ = [
     'JOINT_NAMES', 'ARM_SIM', 'DYNAMICS_NODE', 'SERVO_NODE',
     'JOINT_STATES', 'JOINT_STATES_DECIMATED', 'EFFORT_COMMANDS', 'DYNAMICS_TERMS',
     'JOINT_TRAJECTORY', 'SERVO_REFERENCE', 'SERVO_ERROR', 'DIAGNOSTICS', 'CLOCK',
-    'ROBOT_DESCRIPTION',
-    'STREAM_PUB_QOS', 'GOAL_QOS', 'LATCHED_QOS', 'DIAGNOSTICS_QOS', 'STREAM_QOS_CHOICES',
-    'stream_qos', 'trajectory_msg', 'ns_to_time', 'time_to_ns', 'JointStateWire',
-    'Float64ArrayWire', 'loop_status',
+    'ROBOT_DESCRIPTION', 'TASK_TERMS', 'TARGET_POSE', 'SERVO_CARTESIAN_ERROR', 'BASE_FRAME',
+    'STREAM_PUB_QOS', 'GOAL_QOS', 'POSE_QOS', 'LATCHED_QOS', 'DIAGNOSTICS_QOS',
+    'STREAM_QOS_CHOICES', 'TASK_TERMS_BLOCKS', 'CARTESIAN_ERROR_BLOCKS', 'IDENTITY_TOOL',
+    'stream_qos', 'trajectory_msg', 'pose_msg', 'ns_to_time', 'time_to_ns', 'JointStateWire',
+    'Float64ArrayWire', 'LabelledArrayWire', 'blocks_layout', 'loop_status',
     'Controller', 'StateListener', 'TermsListener',
     'BLOCKS', 'DynamicsTerms', 'check_terms', 'pack_terms', 'unpack_terms',
 ]  # fmt: skip
@@ -66,12 +76,24 @@ SERVO_ERROR = '~/error'
 DIAGNOSTICS = '/diagnostics'
 CLOCK = '/clock'
 ROBOT_DESCRIPTION = 'robot_description'
+TASK_TERMS = 'task_terms'
+TARGET_POSE = 'target_pose'
+SERVO_CARTESIAN_ERROR = '~/cartesian_error'
+BASE_FRAME = 'base_link'  # frame 0 of Table A1: the frame of every pose target
+IDENTITY_TOOL = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)  # tool_offset: position [m], x y z w
+
+# ~/cartesian_error: the servo's task-space error while a Cartesian reference is active.
+# e = (p_d - p [m], e_o [rad]) and edot = xd_d - J qd [m/s, rad/s] per axis x y z rx ry rz in
+# base_link; the singularity measures (wrist |sin q5|, elbow |cos(q3 + psi)|, shoulder |r| [m])
+# and delta^2 of the task terms used.
+CARTESIAN_ERROR_BLOCKS = (('e', 6), ('edot', 6), ('measures', 3), ('damping', 1))
 
 STREAM_PUB_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
 GOAL_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)  # fmt: skip
 DIAGNOSTICS_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+POSE_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
 STREAM_QOS_CHOICES = ('best_effort', 'reliable')
 
 
@@ -104,6 +126,20 @@ def trajectory_msg(points, times, names=JOINT_NAMES, degrees: bool = False,
         sec = int(np.floor(t))
         pt.time_from_start = Duration(sec=sec, nanosec=int(round((t - sec) * 1e9)))
         msg.points.append(pt)
+    return msg
+
+
+def pose_msg(position, orientation, frame_id: str = BASE_FRAME):
+    """A geometry_msgs/PoseStamped: position (3,) [m], orientation (4,) quaternion x y z w
+    of the tool frame in ``frame_id`` (header.stamp left 0: the servo starts a target when
+    it receives it)."""
+    from geometry_msgs.msg import PoseStamped
+
+    msg = PoseStamped()
+    msg.header.frame_id = frame_id
+    p, o = msg.pose.position, msg.pose.orientation
+    p.x, p.y, p.z = (float(x) for x in position)
+    o.x, o.y, o.z, o.w = (float(x) for x in orientation)
     return msg
 
 
@@ -199,6 +235,41 @@ class Float64ArrayWire:
         return bytes(self._buf)
 
 
+def blocks_layout(blocks) -> list[tuple[str, int, int]]:
+    """(label, size, stride) of labelled blocks ((label, size), ...), stride = the block's
+    offset in ``data``: the layout.dim convention of :mod:`terms_msg` and :mod:`task_terms`."""
+    out, offset = [], 0
+    for label, size in blocks:
+        out.append((label, int(size), offset))
+        offset += int(size)
+    return out
+
+
+class LabelledArrayWire:
+    """
+    std_msgs/Float64MultiArray with labelled blocks (layout.dim: label, size, stride = offset;
+    data_offset 0), serialized once: ``encode(data)`` fills the values and returns the bytes
+    to publish (the layout is built once, not every period).
+    """
+
+    def __init__(self, blocks):
+        from std_msgs.msg import MultiArrayDimension
+
+        self.layout = blocks_layout(blocks)
+        n = sum(size for _, size, _ in self.layout)
+        msg = Float64MultiArray(data=[0.0] * n)
+        msg.layout.dim = [MultiArrayDimension(label=lb, size=sz, stride=st)
+                          for lb, sz, st in self.layout]  # fmt: skip
+        raw = serialize_message(msg)
+        self.size = n
+        self._buf = bytearray(raw)
+        self._data = np.ndarray((n,), dtype='<f8', buffer=self._buf, offset=len(raw) - 8 * n)
+
+    def encode(self, data) -> bytes:
+        self._data[:] = data
+        return bytes(self._buf)
+
+
 # -- in-process links (container): what a node offers the others in one process -------------
 class Controller(Protocol):
     """What arm_sim calls each period when a controller shares its process (ros2_control's
@@ -217,7 +288,8 @@ class StateListener(Protocol):
 
 class TermsListener(Protocol):
     """What the configuration node calls with each new set of terms when the servo shares
-    its process (the in-process ``dynamics_terms``)."""
+    its process (the in-process ``dynamics_terms``, with the ``task_terms`` of the same
+    configuration in ``terms.task`` when the node computes them)."""
 
     def take_terms(self, terms: DynamicsTerms) -> None: ...
 

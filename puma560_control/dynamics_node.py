@@ -17,6 +17,17 @@ Publishes ``dynamics_terms`` (std_msgs/Float64MultiArray, layout in
 :mod:`puma560_control.terms_msg`: the terms with the configuration and the stamp of the
 joint state they were computed at), reliable, depth 1: the servo needs only the newest.
 
+With ``task_terms: true`` (the default) it also publishes, at the same rate and with the
+same stamp, ``task_terms`` (std_msgs/Float64MultiArray, labelled blocks of
+:mod:`puma560_control.task_terms`, reliable, depth 1): the configuration-only terms of
+operational-space control of the tool frame (``tool_offset`` in frame 6), computed from the
+same A(q) of the same explicit model (:func:`puma560_dynamics.operational.task_terms`: the
+geometric Jacobian J, the damped Lambda_delta = (J A^-1 J^T + delta^2 N)^-1 with delta^2 from
+``damping_onset`` and ``max_damping``, Jbar = A^-1 J^T Lambda_delta, the quadratic form D,
+E of Jd qd, the singularity measures and delta^2). They are what the servo needs besides
+B, C, g to run Khatib's law at its own rate (docs/OPERATIONAL_SPACE.md); ``tool_offset``,
+``damping_onset`` and ``max_damping`` must equal servo_node's, which checks that they do.
+
 Triggers (parameter ``trigger``): ``joint_state`` (default) evaluates on the arrival of the
 first joint state whose stamp reaches the next multiple of 1 / ``rate_hz``, so the terms are
 as fresh as the states (and in lockstep simulation the configurations used are exactly
@@ -24,7 +35,7 @@ determined by the simulated time); ``timer`` evaluates on a timer at ``rate_hz``
 so simulated time with ``use_sim_time``) at the latest state. In a container with arm_sim
 the arm hands the decimated states over directly (:meth:`DynamicsNode.on_state_in_process`),
 and with servo_node too, the terms go to the servo directly; the topics are still published
-for observers.
+for observers (the task terms travel with the terms, :class:`terms_msg.DynamicsTerms`).
 """
 
 from __future__ import annotations
@@ -42,18 +53,26 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from puma560_dynamics import ExplicitModel
+from puma560_dynamics.operational import DAMPING_ONSET, MAX_DAMPING, task_terms
+from puma560_dynamics.tool_kinematics import ToolKinematics
 
+from . import task_terms as task_msg
+from .cartesian import tool_transform
 from .contract import (
     DIAGNOSTICS,
     DIAGNOSTICS_QOS,
     DYNAMICS_NODE,
     DYNAMICS_TERMS,
+    IDENTITY_TOOL,
     JOINT_NAMES,
     JOINT_STATES_DECIMATED,
     STREAM_PUB_QOS,
     STREAM_QOS_CHOICES,
+    TASK_TERMS,
+    TASK_TERMS_BLOCKS,
     DynamicsTerms,
     JointStateWire,
+    LabelledArrayWire,
     loop_status,
     pack_terms,
     stream_qos,
@@ -74,7 +93,17 @@ from .scheduling import apply_scheduling
 from .state_input import Decimator, JointStateInput
 from .validation import RejectionLog
 
-__all__ = ['DynamicsNode', 'main', 'PARAMS']
+__all__ = ['DynamicsNode', 'main', 'PARAMS', 'tool_offset_check']
+
+
+def tool_offset_check(values) -> str | None:
+    """The ``tool_offset`` parameter's check: 7 values, the last 4 a unit quaternion."""
+    try:
+        tool_transform(values)
+    except ValueError as exc:
+        return str(exc)
+    return None
+
 
 PARAMS = [
     Param('rate_hz', 250.0, 'evaluation rate of A, B, C, g [Hz]', 'float', positive),
@@ -92,6 +121,16 @@ PARAMS = [
           'stream going backwards is taken as restarted [s]', 'float', positive),
     Param('diagnostics_period_s', 1.0, 'period of the loop statistics on /diagnostics [s]; '
           '0: none', 'float', non_negative),
+    Param('task_terms', True, 'also publish task_terms: the operational-space terms of the '
+          'tool frame (J, Lambda, Jbar, Jd qd terms), same stamp', 'bool'),
+    Param('tool_offset', list(IDENTITY_TOOL), 'tool frame in frame 6: position [m] and '
+          'quaternion x y z w (must equal servo_node.tool_offset)', 'floats',
+          tool_offset_check),
+    Param('damping_onset', list(DAMPING_ONSET), 'singularity measures (wrist abs(sin q5), '
+          'elbow abs(cos(q3 + psi)), shoulder abs(r) [m]) below which Lambda is damped (must '
+          "equal servo_node's)", 'floats', length(3, positive)),
+    Param('max_damping', MAX_DAMPING, "delta at a singularity [-] (must equal servo_node's)",
+          'float', non_negative),
     *scheduling_params(),
 ]  # fmt: skip
 
@@ -103,6 +142,11 @@ class DynamicsNode(Node):
         super().__init__(DYNAMICS_NODE, **kwargs)
         p = declare_parameters(self, PARAMS)
         self.model = ExplicitModel(p['variant'], p['constants'])
+        self.kin = ToolKinematics(tool=tool_transform(p['tool_offset']))
+        self.onset = tuple(float(x) for x in p['damping_onset'])
+        self.max_damping = p['max_damping']
+        self.with_task_terms = p['task_terms']
+        self.task_published = 0
         self.period = 1.0 / p['rate_hz']
         self.state = JointStateInput(p['joint_names'], restart_after_s=p['state_timeout_s'])
         self.rejections = RejectionLog(self.get_logger().warn)
@@ -114,6 +158,9 @@ class DynamicsNode(Node):
         self._last_stamp: float | None = None
         self._slow_run, self._slow_warned = 0, False
         self.pub = self.create_publisher(Float64MultiArray, DYNAMICS_TERMS, STREAM_PUB_QOS)
+        self.task_pub = (self.create_publisher(Float64MultiArray, TASK_TERMS, STREAM_PUB_QOS)
+                         if self.with_task_terms else None)  # fmt: skip
+        self._task_wire = LabelledArrayWire(TASK_TERMS_BLOCKS)
         self.diag_pub = (self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
                          if p['diagnostics_period_s'] > 0 else None)  # fmt: skip
         self.by_state = p['trigger'] == 'joint_state'
@@ -125,11 +172,15 @@ class DynamicsNode(Node):
         if p['diagnostics_period_s'] > 0:
             self.create_timer(p['diagnostics_period_s'], self._publish_diagnostics,
                               clock=Clock(clock_type=ClockType.STEADY_TIME))  # fmt: skip
-        self.model.terms(np.zeros(6))  # compile before the first period
+        A0 = self.model.terms(np.zeros(6))[0]  # compile before the first period
+        if self.with_task_terms:
+            task_terms(self.kin, A0, np.deg2rad([0.0, -30.0, 60.0, 0.0, 45.0, 0.0]), self.onset,
+                       self.max_damping)  # fmt: skip
         for line in apply_scheduling(p['thread_priority'], p['cpu_affinity']):
             self.get_logger().info(f'scheduling: {line}')
+        task = 'on' if self.with_task_terms else 'off'
         self.get_logger().info(f'dynamics_node: {self.model!r} at {p["rate_hz"]:g} Hz '
-                               f'({p["trigger"]})')  # fmt: skip
+                               f'({p["trigger"]}); task_terms {task}')  # fmt: skip
 
     def _on_state(self, raw: bytes) -> None:
         start = time.perf_counter()
@@ -196,19 +247,36 @@ class DynamicsNode(Node):
             return
         q, stamp = self.state.q, self.state.stamp
         A, B, C, g = self.model.terms(q)
+        task = self._task_terms(A, q) if self.with_task_terms else None
         if self._listener is not None:
-            self._listener(DynamicsTerms(stamp, q, A, B, C, g))
+            self._listener(DynamicsTerms(stamp, q, A, B, C, g, task))
             if self.pub.get_subscription_count():  # observers only
                 self.pub.publish(pack_terms(A, B, C, g, q, stamp))
+            if task is not None and self.task_pub.get_subscription_count():
+                self._publish_task(task, stamp)
         else:
             self.pub.publish(pack_terms(A, B, C, g, q, stamp))
+            if task is not None:
+                self._publish_task(task, stamp)
         self.published += 1
         self.loop.tick(start, time.perf_counter())
+
+    def _task_terms(self, A, q):
+        try:
+            return task_terms(self.kin, A, q, self.onset, self.max_damping)
+        except ValueError as exc:  # max_damping 0 at a singularity
+            self.rejections.reject('task_terms', str(exc), '; none published at this state')
+            return None
+
+    def _publish_task(self, task, stamp: float) -> None:
+        self.task_pub.publish(self._task_wire.encode(task_msg.pack(task, stamp)))
+        self.task_published += 1
 
     def _publish_diagnostics(self) -> None:
         msg = DiagnosticArray()
         msg.header.stamp = self.get_clock().now().to_msg()
-        values = {'rejected_states': self.state.rejected, 'published': self.published}
+        values = {'rejected_states': self.state.rejected, 'published': self.published,
+                  'task_terms_published': self.task_published}
         msg.status = [loop_status(f'{self.get_name()}: loop', self.loop.summary(
             time.perf_counter()), 1.0 / self.period, values)]  # fmt: skip
         self.diag_pub.publish(msg)

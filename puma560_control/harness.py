@@ -6,6 +6,7 @@ and ``servo_node`` on one executor with a private rclpy Context, for tests and b
         loop.send_goal([[45, -30, 60, 30, 45, 60]], [2.0], degrees=True)
         loop.run_until(3.0)
         rec = loop.record()          # per servo period: t, q, qd, q_ref, qd_ref, command
+        loop.send_pose([0.5, 0.3, 0.4], [0, 0, 0, 1])   # target_pose: 'accepted' or 'rejected'
 
 The nodes talk over DDS exactly as in separate processes; only the executor is shared.
 The arm advances one period when the servo's command arrives, so results do not depend on
@@ -27,6 +28,7 @@ import time
 
 import numpy as np
 import rclpy
+from geometry_msgs.msg import PoseStamped
 from rcl_interfaces.msg import Log
 from rclpy.context import Context
 from rclpy.experimental import EventsExecutor
@@ -37,12 +39,21 @@ from std_msgs.msg import Empty
 from trajectory_msgs.msg import JointTrajectory
 
 from .arm_sim import ArmSim
-from .contract import GOAL_QOS, JOINT_TRAJECTORY, stream_qos, trajectory_msg
+from .contract import (
+    BASE_FRAME,
+    GOAL_QOS,
+    JOINT_TRAJECTORY,
+    POSE_QOS,
+    TARGET_POSE,
+    pose_msg,
+    stream_qos,
+    trajectory_msg,
+)
 from .dynamics_node import DynamicsNode
 from .servo_node import ServoNode
 
-__all__ = ['LockstepLoop', 'trajectory_msg', 'STANDARD_TARGET_DEG', 'run_standard_motion',
-           'tracking_stats']
+__all__ = ['LockstepLoop', 'trajectory_msg', 'pose_msg', 'STANDARD_TARGET_DEG',
+           'run_standard_motion', 'tracking_stats']
 
 
 # The standard motion (control issue): from the zero pose to this configuration in 2 s, hold,
@@ -83,6 +94,7 @@ class LockstepLoop:
             self.client.create_subscription(Log, '/rosout', self._on_log, rosout_qos)
             self.goal_pub = self.client.create_publisher(JointTrajectory, JOINT_TRAJECTORY,
                                                          GOAL_QOS)  # fmt: skip
+            self.pose_pub = self.client.create_publisher(PoseStamped, TARGET_POSE, POSE_QOS)
             self._drained = 0
             self._drain_pub = self.client.create_publisher(Empty, '~/drain', 10)
             self.client.create_subscription(Empty, '~/drain', self._on_drain, 10)
@@ -120,6 +132,8 @@ class LockstepLoop:
                 ok = ok and self.servo.cmd_pub.get_subscription_count() >= 1
                 if self.dynamics is not None:
                     ok = ok and self.dynamics.pub.get_subscription_count() >= 1
+                    if self.dynamics.task_pub is not None:
+                        ok = ok and self.dynamics.task_pub.get_subscription_count() >= 1
             return ok
 
         self.spin_until(matched, wall_timeout)
@@ -226,17 +240,25 @@ class LockstepLoop:
         """Spin until the simulated time reaches t [s]."""
         self.spin_until(lambda: self.time >= t - 1e-12, wall_timeout)
 
-    def send(self, msg: JointTrajectory) -> str:
-        """Publish a goal and spin until the servo decided: 'accepted' or 'rejected'."""
+    def send(self, msg) -> str:
+        """Publish a goal (JointTrajectory) or a target (PoseStamped) and spin until the
+        servo decided: 'accepted' or 'rejected'."""
         stats = self.servo.core.stats
         before = (stats['goals'], stats['rejected_goals'])
-        self.spin_until(lambda: self.goal_pub.get_subscription_count() > 0, 10.0)
-        self.goal_pub.publish(msg)
+        pub = self.pose_pub if isinstance(msg, PoseStamped) else self.goal_pub
+        self.spin_until(lambda: pub.get_subscription_count() > 0, 10.0)
+        pub.publish(msg)
         self.spin_until(lambda: (stats['goals'], stats['rejected_goals']) != before, 10.0)
         return 'accepted' if stats['goals'] != before[0] else 'rejected'
 
     def send_goal(self, points, times, degrees: bool = False) -> str:
         return self.send(trajectory_msg(points, times, degrees=degrees))
+
+    def send_pose(self, position, orientation, frame_id: str = BASE_FRAME) -> str:
+        """A Cartesian target on ``target_pose``: the tool frame's position (3,) [m] and
+        orientation (x, y, z, w) in frame_id; 'accepted' or 'rejected' (the reason is in
+        ``servo.core.rejections.last_reason['target_pose']`` and the servo's log)."""
+        return self.send(pose_msg(position, orientation, frame_id))
 
     def record(self, rows: list | None = None) -> dict[str, np.ndarray]:
         """Per servo period: t (N,), q, qd, q_ref, qd_ref, qdd_ref, command (N, 6); of the

@@ -4,7 +4,7 @@
 The law and its policies are :class:`servo_core.ServoCore` (no ROS; its docstring has them
 all); this node turns messages into arrays, calls the core, and publishes.
 
-Each period:
+Each period with a joint reference (Cartesian targets: below):
 
 1. reference (q_d, qd_d, qdd_d) sampled from the active trajectory at the stamp of the
    latest joint state;
@@ -45,13 +45,40 @@ nothing; an accepted one replaces the active one from the current reference stat
 faster than the limits is stretched to the time-optimal duration and logged. The goal starts
 when it is received (``header.stamp`` is not used).
 
+Cartesian targets arrive on ``target_pose`` (geometry_msgs/PoseStamped): the pose of the
+tool frame (frame 6 at the wrist centre, then ``tool_offset``) in ``header.frame_id``, which
+must be one of ``target_frames`` (``base_link``: frame 0 of Table A1). A target is planned
+from the active reference's state (joint or Cartesian, converted, so nothing jumps) as a
+time-optimal jerk-limited straight line of the tool point and a slerp of its orientation
+within the ``cartesian_max_*`` limits, checked along the path by IK against the workspace,
+the singularities (``singularity_reject``), the joint position limits and the joint rate
+limits (slowed down up to ``max_replans`` times for the latter), and tracked with Khatib's
+operational-space law on the ``task_terms`` of the configuration node
+(``cartesian_tracking: operational``; gains ``cartesian_natural_frequency``,
+``cartesian_damping`` per task axis x y z rx ry rz) or, as the baseline, by IK every period
+and the joint law (``cartesian_tracking: joint``). It ends holding the pose. Joint goals and
+targets replace each other without a jump. A rejected target is logged with its reason
+(``frame``, ``quaternion``, ``position``, ``state``, ``start``, ``unreachable``,
+``singularity``, ``joint_limit``, ``joint_rate``, ``planning``: :data:`cartesian.REASONS`),
+throttled per reason, and changes nothing. Planning and checking a path costs about 3 ms in
+the callback (a period or three at 1 kHz), so targets streamed faster than some 50 Hz eat
+into the loop. ``task_terms`` older than ``stale_terms_s`` while a Cartesian reference is
+active: the servo evaluates them itself (logged once per episode) until fresh ones return.
+While a Cartesian reference is active, ``~/reference`` and ``~/error`` carry its joint image
+(q + Jbar e, Jbar xd_d, Jbar (xdd_d - Jd qd); :mod:`servo_core`) and ``~/cartesian_error``
+(std_msgs/Float64MultiArray, labelled blocks :data:`contract.CARTESIAN_ERROR_BLOCKS`) the
+task-space error e (position [m], orientation [rad], base_link), its rate, the singularity
+measures and delta^2, at most ``observation_rate_hz`` and only while subscribed.
+
 Bad input (each counted and logged, throttled per reason; nothing else changes):
 ``joint_states`` with NaN/inf, wrong lengths, missing, duplicate or unknown names, or a stamp
 older than the last accepted (names in another order are mapped, not rejected);
 ``dynamics_terms`` with a wrong layout or sizes, non-finite values, or an A that is not
-symmetric positive definite; goals as above. Joint states in the arm's own form take a
-compiled fast path (:func:`kernels.read_joint_state`); any other goes through the complete
-checks, which give the reason if it is bad. A torque that comes out non-finite is never sent.
+symmetric positive definite; ``task_terms`` likewise, or computed for another tool offset
+or damping schedule than this servo's; goals and targets as above. Joint states in the
+arm's own form take a compiled fast path (:func:`kernels.read_joint_state`); any other goes
+through the complete checks, which give the reason if it is bad. A torque that comes out
+non-finite is never sent.
 
 Lost joint states: after ``state_timeout_s`` without a valid state (steady clock), the
 gravity torque at the last measured q for ``hold_gravity_s``, then zero once, then silence,
@@ -71,6 +98,7 @@ import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
@@ -79,26 +107,36 @@ from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
 from puma560_dynamics.friction import BREAKAWAY_TORQUE, STICTION_VELOCITY, VISCOUS_FRICTION
+from puma560_dynamics.operational import DAMPING_ONSET, MAX_DAMPING, REJECT_THRESHOLDS
 from puma560_dynamics.parameters import MAX_TORQUE
 
 from . import trajectory as T
+from .cartesian import BASE_FRAME, CARTESIAN_LIMITS, CartesianLimits, tool_transform
+from .cartesian_law import CARTESIAN_DAMPING, CARTESIAN_WN
 from .contract import (
+    CARTESIAN_ERROR_BLOCKS,
     DIAGNOSTICS,
     DIAGNOSTICS_QOS,
     DYNAMICS_TERMS,
     EFFORT_COMMANDS,
     GOAL_QOS,
+    IDENTITY_TOOL,
     JOINT_NAMES,
     JOINT_STATES,
     JOINT_TRAJECTORY,
+    POSE_QOS,
+    SERVO_CARTESIAN_ERROR,
     SERVO_ERROR,
     SERVO_NODE,
     SERVO_REFERENCE,
     STREAM_PUB_QOS,
     STREAM_QOS_CHOICES,
+    TARGET_POSE,
+    TASK_TERMS,
     DynamicsTerms,
     Float64ArrayWire,
     JointStateWire,
+    LabelledArrayWire,
     loop_status,
     stream_qos,
 )
@@ -116,16 +154,32 @@ from .node_params import (
 )
 from .runner import run
 from .scheduling import apply_scheduling
-from .servo_core import Log, ServoConfig, ServoCore, points_of
+from .servo_core import TRACKING, Log, ServoConfig, ServoCore, points_of
 from .state_input import Decimator
 
 __all__ = ['ServoNode', 'main', 'PARAMS']
+
+
+def _tool_offset(values) -> str | None:
+    try:
+        tool_transform(values)
+    except ValueError as exc:
+        return str(exc)
+    return None
+
+
+def _non_empty(values) -> str | None:
+    return None if len(values) and all(values) else 'needs at least one non-empty name'
+
+
+_CL = CARTESIAN_LIMITS
 
 PARAMS = [
     Param('rate_hz', 1000.0, 'servo rate [Hz]', 'float', positive),
     Param('trigger', 'joint_state', "'joint_state' (a period per arriving state, at most "
           "rate_hz) or 'timer' (module docstring)", 'str', one_of('joint_state', 'timer')),
-    Param('mode', 'computed_torque', f'control law: one of {MODES}', 'str', one_of(*MODES)),
+    Param('mode', 'computed_torque', f'control law of joint references: one of {MODES}', 'str',
+          one_of(*MODES)),
     Param('local_model', False, 'evaluate A, B, C, g here every period instead of using '
           'dynamics_terms', 'bool'),
     Param('variant', 'full', "model for local evaluation: 'full' or 'abbreviated'", 'str',
@@ -176,6 +230,42 @@ PARAMS = [
           '0: none', 'float', non_negative),
     Param('log_period_s', 1.0, 'period of the status log line [s] (0: never)', 'float',
           non_negative),
+    Param('cartesian_tracking', 'operational', "how target_pose motions are tracked: "
+          "'operational' (Khatib's law on task_terms) or 'joint' (IK every period, then the "
+          'joint law of mode)', 'str', one_of(*TRACKING)),
+    Param('cartesian_natural_frequency', list(CARTESIAN_WN), 'closed-loop natural frequency '
+          'per task axis x y z rx ry rz [rad/s]', 'floats', length(6, positive)),
+    Param('cartesian_damping', list(CARTESIAN_DAMPING), 'closed-loop damping ratio per task '
+          'axis', 'floats', length(6, positive)),
+    Param('cartesian_max_velocity', _CL.velocity, 'tool point speed limit per path axis '
+          '[m/s]', 'float', positive),
+    Param('cartesian_max_acceleration', _CL.acceleration, 'tool point acceleration limit '
+          '[m/s^2]', 'float', positive),
+    Param('cartesian_max_jerk', _CL.jerk, 'tool point jerk limit [m/s^3]', 'float', positive),
+    Param('cartesian_max_angular_velocity', _CL.angular_velocity, 'tool frame angular '
+          'velocity limit [rad/s]', 'float', positive),
+    Param('cartesian_max_angular_acceleration', _CL.angular_acceleration, 'angular '
+          'acceleration limit [rad/s^2]', 'float', positive),
+    Param('cartesian_max_angular_jerk', _CL.angular_jerk, 'angular jerk limit [rad/s^3]',
+          'float', positive),
+    Param('singularity_reject', list(REJECT_THRESHOLDS), 'singularity measures a planned '
+          'path must stay above: wrist abs(sin q5), elbow abs(cos(q3 + psi)), shoulder '
+          'abs(r) [m]',
+          'floats', length(3, non_negative)),
+    Param('damping_onset', list(DAMPING_ONSET), 'measures below which Lambda is damped '
+          "(local task terms; must equal dynamics_node's)", 'floats', length(3, positive)),
+    Param('max_damping', MAX_DAMPING, "delta at a singularity [-] (must equal "
+          "dynamics_node's)", 'float', non_negative),
+    Param('path_check_dt', 0.01, 'sampling of the path checks of a target [s]', 'float',
+          positive),
+    Param('max_replans', 4, 'slow-downs allowed to bring a path within the joint rate '
+          'limits', 'int', non_negative),
+    Param('target_frames', [BASE_FRAME], 'accepted target_pose header.frame_id values '
+          '(base_link: frame 0 of Table A1)', 'strs', _non_empty),
+    Param('quaternion_tolerance', 0.001, 'allowed abs(norm(q) - 1) of a target orientation',
+          'float', positive),
+    Param('tool_offset', list(IDENTITY_TOOL), 'tool frame in frame 6: position [m] and '
+          'quaternion x y z w (must equal dynamics_node.tool_offset)', 'floats', _tool_offset),
     *scheduling_params(),
 ]  # fmt: skip
 
@@ -202,7 +292,19 @@ class ServoNode(Node):
             stale_terms_s=p['stale_terms_s'], period_s=self.period,
             state_timeout_s=p['state_timeout_s'], hold_gravity_s=p['hold_gravity_s'],
             max_torque=p['max_torque'], dac_bits=p['dac_bits'], dac_enabled=p['dac_enabled'],
-            friction=friction, max_points=p['max_points'])  # fmt: skip
+            friction=friction, max_points=p['max_points'],
+            cartesian_tracking=p['cartesian_tracking'],
+            cartesian_natural_frequency=p['cartesian_natural_frequency'],
+            cartesian_damping=p['cartesian_damping'],
+            cartesian_limits=CartesianLimits(
+                p['cartesian_max_velocity'], p['cartesian_max_acceleration'],
+                p['cartesian_max_jerk'], p['cartesian_max_angular_velocity'],
+                p['cartesian_max_angular_acceleration'], p['cartesian_max_angular_jerk']),
+            singularity_reject=p['singularity_reject'], damping_onset=p['damping_onset'],
+            max_damping=p['max_damping'], path_check_dt=p['path_check_dt'],
+            max_replans=p['max_replans'], target_frames=p['target_frames'],
+            quaternion_tolerance=p['quaternion_tolerance'],
+            tool=tool_transform(p['tool_offset']))  # fmt: skip
         logger = self.get_logger()
         self.core = ServoCore(config, Log(logger.info, logger.warn, logger.error), time.monotonic)
         self.by_state = p['trigger'] == 'joint_state'
@@ -213,10 +315,15 @@ class ServoNode(Node):
         self._observe = (Decimator(1.0 / p['observation_rate_hz'])
                          if p['observation_rate_hz'] > 0 else None)  # fmt: skip
         self._err_sq, self._err_n = np.zeros(6), 0
+        self._cerr_sq, self._cerr_n = np.zeros(2), 0  # position [m^2], orientation [rad^2]
+        self._cerr_wire = LabelledArrayWire(CARTESIAN_ERROR_BLOCKS)
+        self._cerr_data = np.zeros(self._cerr_wire.size)
 
         self.cmd_pub = self.create_publisher(Float64MultiArray, EFFORT_COMMANDS, STREAM_PUB_QOS)
         self.ref_pub = self.create_publisher(JointState, SERVO_REFERENCE, STREAM_PUB_QOS)
         self.err_pub = self.create_publisher(JointState, SERVO_ERROR, STREAM_PUB_QOS)
+        self.cerr_pub = self.create_publisher(Float64MultiArray, SERVO_CARTESIAN_ERROR,
+                                              STREAM_PUB_QOS)  # fmt: skip
         self.diag_pub = (self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
                          if p['diagnostics_period_s'] > 0 else None)  # fmt: skip
         qos = stream_qos(p['state_qos'])
@@ -224,7 +331,10 @@ class ServoNode(Node):
                                                   raw=True)  # fmt: skip
         self.terms_sub = self.create_subscription(Float64MultiArray, DYNAMICS_TERMS,
                                                   self._on_terms, qos)  # fmt: skip
+        self.task_sub = self.create_subscription(Float64MultiArray, TASK_TERMS,
+                                                 self._on_task_terms, qos)  # fmt: skip
         self.create_subscription(JointTrajectory, JOINT_TRAJECTORY, self._on_goal, GOAL_QOS)
+        self.create_subscription(PoseStamped, TARGET_POSE, self._on_pose, POSE_QOS)
         if not self.by_state:
             self.create_timer(self.period, self._on_timer)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -237,7 +347,9 @@ class ServoNode(Node):
         for line in apply_scheduling(p['thread_priority'], p['cpu_affinity']):
             logger.info(f'scheduling: {line}')
         logger.info(f'servo_node: {self.core.law!r}, {self.core.dac!r}, local_model '
-                    f'{self.core.local_model}, {p["rate_hz"]:g} Hz ({p["trigger"]})')
+                    f'{self.core.local_model}, {p["rate_hz"]:g} Hz ({p["trigger"]}); '
+                    f'Cartesian targets: {self.core.tracking}, tool_offset '
+                    f'{np.asarray(p["tool_offset"]).tolist()}')  # fmt: skip
 
     # -- inputs ------------------------------------------------------------------------
     def _on_state(self, raw: bytes) -> None:
@@ -271,18 +383,29 @@ class ServoNode(Node):
         if terms and self.terms_sub is not None:
             self.destroy_subscription(self.terms_sub)
             self.terms_sub = None
+        if terms and self.task_sub is not None:
+            self.destroy_subscription(self.task_sub)
+            self.task_sub = None
+        how = 'direct' if terms else 'topic'
         self.get_logger().info(f'in process: joint states {"direct" if state else "topic"}, '
-                               f'dynamics_terms {"direct" if terms else "topic"}')
+                               f'dynamics_terms and task_terms {how}')
 
     def _on_terms(self, msg: Float64MultiArray) -> None:
         self.core.accept_terms(msg)
 
     def take_terms(self, terms: DynamicsTerms) -> None:
-        """The configuration node's terms in one process (:class:`contract.TermsListener`)."""
+        """The configuration node's terms in one process (:class:`contract.TermsListener`),
+        with its task terms in ``terms.task``."""
         self.core.take_terms(terms)
+
+    def _on_task_terms(self, msg: Float64MultiArray) -> None:
+        self.core.accept_task_terms(msg)
 
     def _on_goal(self, msg: JointTrajectory) -> None:
         self.core.accept_goal(msg.joint_names, points_of(msg.points))
+
+    def _on_pose(self, msg: PoseStamped) -> None:
+        self.core.accept_pose(msg.pose.position, msg.pose.orientation, msg.header.frame_id)
 
     # -- the period --------------------------------------------------------------------
     def _on_timer(self) -> None:
@@ -303,8 +426,20 @@ class ServoNode(Node):
         self._err_n += 1
         if core.terms is not None and not core.local_model:
             self.loop.extra('terms_age', core.state.stamp - core.terms.stamp)
+        operational = core.cartesian and core.tracking == 'operational'
+        if operational:
+            ce = core.cartesian_error
+            self._cerr_sq += (ce[0:3] @ ce[0:3], ce[3:6] @ ce[3:6])
+            self._cerr_n += 1
         if self._observe is not None and self._observe.due(core.state.stamp):
             self._publish_observation(e, command)
+            if operational and core.task_used is not None \
+                    and self.cerr_pub.get_subscription_count():  # fmt: skip
+                d = self._cerr_data
+                d[:12] = core.cartesian_error
+                d[12:15] = core.task_used.measures
+                d[15] = core.task_used.damping
+                self.cerr_pub.publish(self._cerr_wire.encode(d))
         return command
 
     def _publish_observation(self, e: np.ndarray, command: np.ndarray) -> None:
@@ -334,11 +469,18 @@ class ServoNode(Node):
         rms = np.sqrt(self._err_sq / n) if n else np.full(6, np.nan)
         self._err_sq, self._err_n = np.zeros(6), 0
         s = self.core.stats
+        cn = self._cerr_n
+        crms = np.sqrt(self._cerr_sq / cn) if cn else np.full(2, np.nan)
+        self._cerr_sq, self._cerr_n = np.zeros(2), 0
         values = {'tracking_rms_rad': float(np.sqrt(np.mean(rms**2))),
                   'tracking_rms_per_joint_rad': ' '.join(f'{x:.4g}' for x in rms),
                   'local_evaluations': s['local_evaluations'], 'stale_events': s['stale_events'],
                   'rejected_states': s['rejected_states'], 'saturated': s['saturated'],
-                  'goals': s['goals']}  # fmt: skip
+                  'goals': s['goals'], 'reference': 'cartesian' if self.core.cartesian
+                  else 'joint', 'cartesian_rms_m': float(crms[0]),
+                  'cartesian_rms_rad': float(crms[1]),
+                  'task_local_evaluations': s['task_local_evaluations'],
+                  'task_stale_events': s['task_stale_events'], 'poses': s['poses']}  # fmt: skip
         msg = DiagnosticArray()
         msg.header.stamp = self.get_clock().now().to_msg()
         msg.status = [loop_status(f'{self.get_name()}: loop', summary, 1.0 / self.period,

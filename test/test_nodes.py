@@ -62,6 +62,16 @@ def test_nodes_start_with_the_shipped_config(context, name):
     ('arm_sim', 'publish_rate_hz', 'fast', 'expected a number'),
     ('arm_sim', 'viscous_friction', [1.0] * 7, 'needs 6 values'),
     ('arm_sim', 'payload_mass', -2.0, 'must be >= 0'),
+    ('servo_node', 'cartesian_tracking', 'fast', 'must be one of'),
+    ('servo_node', 'tool_offset', [0.0, 0.0, 0.1, 0.0, 0.0, 0.0, 2.0], 'tool_offset quaternion'),
+    ('servo_node', 'tool_offset', [0.0] * 6, 'tool_offset must have 7 values'),
+    ('servo_node', 'cartesian_max_velocity', 0.0, 'must be > 0'),
+    ('servo_node', 'singularity_reject', [0.1, 0.1], 'needs 3 values'),
+    ('servo_node', 'target_frames', [''], 'needs at least one non-empty name'),
+    ('servo_node', 'max_replans', -1, 'must be >= 0'),
+    ('dynamics_node', 'damping_onset', [0.17, 0.0, 0.1], 'must be > 0'),
+    ('dynamics_node', 'max_damping', -0.1, 'must be >= 0'),
+    ('dynamics_node', 'tool_offset', [0.0, 0.0, 0.0, 1.0, 1.0, 0.0, 0.0], 'tool_offset quat'),
 ])  # fmt: skip
 def test_bad_parameters_are_named(context, name, key, value, reason):
     with pytest.raises(ValueError, match=rf'{name}\.{key}: {reason}'):
@@ -160,3 +170,43 @@ def test_a_late_subscriber_receives_the_plants_robot_description(context):
     masses = [model.inertias[i].mass for i in range(1, model.njoints)]
     np.testing.assert_allclose(masses, plant_parameters(3, 1.0, 1.5, 0.05).masses(), rtol=0,
                                atol=1e-12)  # the plant's own (perturbed, loaded) arm
+
+
+def test_task_terms_message_and_in_process_link(context):
+    """dynamics_node's task_terms: the labelled layout of task_terms.py, the terms of the
+    same explicit model's A at the same q and stamp as its dynamics_terms; and in one
+    process (container.wire) both go to the servo by one direct call."""
+    from puma560_control import container, task_terms
+    from puma560_control.contract import TASK_TERMS_BLOCKS, blocks_layout
+    from puma560_dynamics.operational import task_terms as compute_task_terms
+    from puma560_dynamics.tool_kinematics import ToolKinematics
+
+    assert blocks_layout(TASK_TERMS_BLOCKS) == task_terms.layout()
+    dyn = dynamics_node.DynamicsNode(context=context)
+    servo = servo_node.ServoNode(context=context)
+    try:
+        sent = []
+        dyn.task_pub.publish = sent.append  # the topic path: what would go out
+        q = np.deg2rad([10.0, -40.0, 70.0, 5.0, 30.0, -5.0])
+        dyn.on_state_in_process(q, np.zeros(6), 2_000_000_000)
+        assert len(sent) == 1
+        from rclpy.serialization import deserialize_message
+
+        msg = deserialize_message(sent[0], Float64MultiArray)
+        dims = [(d.label, d.size, d.stride) for d in msg.layout.dim]
+        tt, stamp = task_terms.unpack(msg.data, dims, msg.layout.data_offset)
+        assert stamp == 2.0
+        want = compute_task_terms(ToolKinematics(), ExplicitModel('full', 'table_a3').A(q), q)
+        for name in ('q', 'J', 'Jbar', 'Lambda', 'D', 'E', 'measures'):
+            np.testing.assert_array_equal(getattr(tt, name), getattr(want, name))
+        assert servo.core.accept_task_terms(msg) and servo.core.task_stamp == 2.0
+
+        container.wire([dyn, servo])  # the in-process link: no subscription, a direct call
+        assert servo.terms_sub is None and servo.task_sub is None
+        dyn.on_state_in_process(q, np.zeros(6), 2_004_000_000)
+        assert servo.core.terms.stamp == servo.core.task_stamp == 2.004
+        np.testing.assert_array_equal(servo.core.task.Lambda, want.Lambda)
+        assert len(sent) == 1  # nobody subscribes task_terms: not published
+    finally:
+        servo.destroy_node()
+        dyn.destroy_node()
