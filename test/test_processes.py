@@ -50,15 +50,25 @@ def test_three_processes_reach_the_goal():
             [str(BIN / 'send_goal'), '--deg', '20', '-10', '15', '10', '10', '10', '--time',
              '1.0', '--wait', '--tolerance-deg', '0.5', '--timeout', '60'],
             capture_output=True, text=True, timeout=90, env=dict(os.environ))  # fmt: skip
+        pose = None
+        if goal.returncode == 0:
+            pose = subprocess.run(
+                [str(BIN / 'send_goal'), '--pose', '0.36473', '0.29248', '0.40820', '-0.01512',
+                 '0.12920', '0.33973', '0.93148', '--wait', '--tolerance-mm', '1.0',
+                 '--tolerance-deg', '0.2', '--timeout', '60'],
+                capture_output=True, text=True, timeout=90, env=dict(os.environ))  # fmt: skip
     finally:
         results = stop(procs)
     logs = '\n'.join(f'--- {n} (exit {rc})\n{text}' for n, (rc, text) in results.items())
     assert goal.returncode == 0, f'{goal.stdout}\n{goal.stderr}\n{logs}'
     assert 'settled' in goal.stdout
+    assert pose.returncode == 0, f'{pose.stdout}\n{pose.stderr}\n{logs}'
+    assert 'settled: tool pose error' in pose.stdout
     for name, (rc, text) in results.items():
         assert rc == 0, f'{name} exited {rc}\n{logs}'
         assert 'Traceback' not in text, logs
     assert 'goal accepted' in results['servo_node'][1]
+    assert 'target_pose accepted' in results['servo_node'][1]
 
 
 @pytest.mark.parametrize('node, override', [
