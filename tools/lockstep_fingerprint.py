@@ -50,27 +50,35 @@ def save(path: str, quick: bool) -> int:
 
 
 def compare(old: str, new: str) -> int:
+    """Rows matched by name (a row added or moved in the map does not shift the others)."""
     a, b = np.load(old), np.load(new)
-    rows = sorted({k.rsplit('|', 1)[0] for k in a.files})
+
+    def rows(f):
+        return {k.split('|')[1]: k.rsplit('|', 1)[0] for k in f.files}
+
+    ra, rb = rows(a), rows(b)
     worst = 0.0
-    for r in rows:
-        ta, tb = a[f'{r}|t'], b.get(f'{r}|t') if f'{r}|t' in b.files else None
-        if tb is None:
-            print(f'{r}: missing in {new}')
+    for name, ka in ra.items():
+        kb = rb.get(name)
+        if kb is None:
+            print(f'{name}: missing in {new}')
             worst = np.inf
             continue
+        ta, tb = a[f'{ka}|t'], b[f'{kb}|t']
         n = min(len(ta), len(tb))
         shift = '' if len(ta) == len(tb) else f' (periods {len(ta)} vs {len(tb)})'
         if not np.array_equal(ta[-n:], tb[-n:]):
-            print(f'{r}: different period times{shift}')
+            print(f'{name}: different period times{shift}')
             worst = np.inf
             continue
-        dq = np.abs(a[f'{r}|q'][-n:] - b[f'{r}|q'][-n:]).max()
-        dr = np.abs(a[f'{r}|q_ref'][-n:] - b[f'{r}|q_ref'][-n:]).max()
-        dc = np.abs(a[f'{r}|command'][-n:] - b[f'{r}|command'][-n:]).max()
+        dq = np.abs(a[f'{ka}|q'][-n:] - b[f'{kb}|q'][-n:]).max()
+        dr = np.abs(a[f'{ka}|q_ref'][-n:] - b[f'{kb}|q_ref'][-n:]).max()
+        dc = np.abs(a[f'{ka}|command'][-n:] - b[f'{kb}|command'][-n:]).max()
         worst = max(worst, dq)
-        print(f'{r}: {n} periods{shift}, max |dq| {dq:.3g} rad, |dq_ref| {dr:.3g} rad, '
+        print(f'{name}: {n} periods{shift}, max |dq| {dq:.3g} rad, |dq_ref| {dr:.3g} rad, '
               f'|dcommand| {dc:.3g} N m')  # fmt: skip
+    for name in set(rb) - set(ra):
+        print(f'{name}: new in {new}')
     print(f'largest |dq| {worst:.3g} rad')
     return 0 if worst <= 1e-9 else 1
 
