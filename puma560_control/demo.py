@@ -4,6 +4,7 @@
     python -m puma560_control.demo                      # computed torque: demo.png, demo.mcap
     python -m puma560_control.demo --mode pd --out pd.png
     python -m puma560_control.demo --mode all           # the three laws, one after the other
+    python -m puma560_control.demo --mode cartesian     # the wrist centre traces a rectangle
     python -m puma560_control.demo --layout three       # three processes instead
     python -m puma560_control.demo --quick              # a small, short move (the test)
 
@@ -97,7 +98,9 @@ SETTLE_WINDOW_S = 1.0  # statistics: each move's duration and this long after it
 STARTUP_TIMEOUT_S = 45.0
 STOP_GRACE_S = 8.0  # SIGINT -> SIGKILL
 RECORDED = ('joint_states', 'effort_commands', 'dynamics_terms', 'joint_trajectory',
-            '/servo_node/reference', '/servo_node/error', 'robot_description', DIAGNOSTICS)
+            'target_pose', '/servo_node/reference', '/servo_node/error', 'robot_description',
+            DIAGNOSTICS)
+CARTESIAN = 'cartesian'  # --mode: the wrist centre traces a rectangle (operational space)
 
 
 @dataclass(frozen=True)
@@ -552,9 +555,39 @@ def _wait_until(pred, timeout: float, procs, rec, what: str) -> None:
         time.sleep(0.05)
 
 
-def run_mode(mode: str, moves, progress: Progress, mcap: Path, layout: str = 'container'
+def goal_args(moves) -> list[tuple[str, list[str], float]]:
+    """(what, send_goal arguments, timeout [s]) of each joint move (:class:`Move`)."""
+    out = []
+    for move in moves:
+        deg = [f'{x:g}' for x in move.target_deg]
+        timeout = move.duration + 10.0  # [s] of wall time, send_goal start-up included
+        out.append((f'--deg {" ".join(deg)} --time {move.duration:g}',
+                    ['--deg', *deg, '--time', f'{move.duration:g}', '--wait',
+                     '--tolerance-deg', f'{SETTLE_TOLERANCE_DEG:g}',
+                     '--settle-speed-deg', f'{SETTLE_SPEED_DEG:g}'], timeout))  # fmt: skip
+    return out
+
+
+def rectangle_goals():
+    """The Cartesian demo's goals: a joint move to the rectangle's start (the zero pose is
+    wrist-singular), then the five targets at its corners
+    (:mod:`puma560_control.cartesian_path`); and the rectangle."""
+    from .cartesian_path import RECTANGLE_START_DEG, check_rectangle, rectangle
+
+    rect = rectangle()
+    legs = check_rectangle(rect)  # every leg accepted by the planner, as the servo plans it
+    goals = goal_args([Move(RECTANGLE_START_DEG, 2.0)])
+    for k, (target, leg) in enumerate(zip(rect.targets(), legs, strict=True)):
+        pose = [f'{x:.9g}' for x in (*target.position, *target.orientation)]
+        goals.append((f'--pose corner {[0, 1, 2, 3, 0][k]}', ['--pose', *pose, '--wait',
+                      '--tolerance-mm', '0.5'], leg.duration + 10.0))  # fmt: skip
+    return goals, rect
+
+
+def run_mode(mode: str, goals, progress: Progress, mcap: Path, layout: str = 'container'
              ) -> dict:  # fmt: skip
-    """Start the nodes, record, run the moves, stop everything; what happened."""
+    """Start the nodes, record, send the goals (:func:`goal_args`: one send_goal each,
+    waiting until it settles), stop everything; what happened."""
     import rclpy
     from rclpy.context import Context
 
@@ -573,7 +606,8 @@ def run_mode(mode: str, moves, progress: Progress, mcap: Path, layout: str = 'co
     procs = Processes(env, log_dir)
     context = rec = None
     ok = interrupted = False
-    ros = ['--ros-args', '--params-file', str(_config_file()), '-p', f'servo_node:mode:={mode}']
+    law = 'computed_torque' if mode == CARTESIAN else mode
+    ros = ['--ros-args', '--params-file', str(_config_file()), '-p', f'servo_node:mode:={law}']
     names = [name for name, _, _ in LAYOUTS[layout]]
     result = {'domain': domain, 'settled': [], 'sent': [], 'log_dir': log_dir}
     try:
@@ -581,8 +615,9 @@ def run_mode(mode: str, moves, progress: Progress, mcap: Path, layout: str = 'co
         t_start = time.monotonic()
         context = Context()
         rclpy.init(context=context, domain_id=domain)
+        types = {**DEFAULT_TYPES, 'target_pose': 'geometry_msgs/msg/PoseStamped'}
         rec = Recorder(mcap, RECORDED, context=context, node_name='demo_recorder',
-                       types=DEFAULT_TYPES)  # goals subscribed at once: none missed
+                       types=types)  # goals subscribed at once: none missed
         rec.start()
         for name, exe, args in LAYOUTS[layout]:
             procs.start(exe, [*args, *ros], log_name=name)
@@ -598,15 +633,9 @@ def run_mode(mode: str, moves, progress: Progress, mcap: Path, layout: str = 'co
         progress.done(f'up: joint_states, dynamics_terms and ~/error recorded, servo '
                       f'subscribed to joint_trajectory, after {time.monotonic() - t_start:.1f} '
                       's')  # fmt: skip
-        for k, move in enumerate(moves, start=1):
-            deg = ' '.join(f'{x:g}' for x in move.target_deg)
-            progress.begin(f'move {k}/{len(moves)}: send_goal --deg {deg} --time '
-                           f'{move.duration:g} --wait')  # fmt: skip
-            timeout = move.duration + 10.0  # [s] of wall time, send_goal start-up included
-            args = ['--deg', *(f'{x:g}' for x in move.target_deg), '--time',
-                    f'{move.duration:g}', '--wait', '--tolerance-deg', f'{SETTLE_TOLERANCE_DEG:g}',
-                    '--settle-speed-deg', f'{SETTLE_SPEED_DEG:g}', '--timeout', f'{timeout:g}',
-                    '--subscribers', '2']  # the servo and the recorder
+        for k, (what, args, timeout) in enumerate(goals, start=1):
+            progress.begin(f'goal {k}/{len(goals)}: send_goal {what} --wait')
+            args = [*args, '--timeout', f'{timeout:g}', '--subscribers', '2']  # servo, recorder
             result['sent'].append(time.time())
             goal = procs.start('send_goal', args, log_name=f'send_goal_{k}')
             cpu = 0.0
@@ -620,14 +649,13 @@ def run_mode(mode: str, moves, progress: Progress, mcap: Path, layout: str = 'co
                     rec._raise_errors()
             result.setdefault('cpu_send_goal', []).append(cpu)
             out = procs.log(f'send_goal_{k}')
-            m = re.search(r'settled: error to the goal \[deg\] (.*?); position \[deg\] (.*)',
-                          out)  # fmt: skip
+            m = re.search(r'settled: (.*)', out)
             if code == 0 and m:
                 result['settled'].append(True)
-                progress.done(f'settled, error [deg] {m.group(1)}')
+                progress.done(f'settled, {m.group(1).split(";")[0]}')
             elif code == 1 and 'did not settle' in out:
                 result['settled'].append(False)
-                progress.done(f'NOT settled within {SETTLE_TOLERANCE_DEG:g} deg in {timeout:g} s')
+                progress.done(f'NOT settled within {timeout:g} s')
             else:
                 raise DemoError(f'send_goal exited {code}\n{procs.tail(f"send_goal_{k}")}')
         time.sleep(HOLD_AFTER_S)
@@ -669,6 +697,64 @@ def run_mode(mode: str, moves, progress: Progress, mcap: Path, layout: str = 'co
     return result
 
 
+def report_joint(r: dict, mode: str, moves, title: str, path: Path, mcap: Path,
+                 progress: Progress, layout: str) -> dict:  # fmt: skip
+    """The joint moves' table and figures from the recording; the run for --mode all."""
+    # the goals' starts: after the servo accepted them (its log), else after they were
+    # sent; not just any onset: a resume after lost joint states is one too
+    accepted = accepted_goals(r['logs'].get('servo_node', '')
+                              + r['logs'].get('container', ''))  # fmt: skip
+    after = [t - 0.05 for t in accepted] if len(accepted) == len(moves) else r['sent']
+    starts = move_starts(r['rec'], after)
+    windows = [(t, min(t + m.duration + SETTLE_WINDOW_S, r['t_end']))
+               for t, m in zip(starts, moves, strict=True)]  # fmt: skip
+    s = summarize(r['rec'], windows, r['t_end'])
+    arm_path = path.with_name(f'{path.stem}_arm{path.suffix}')
+    progress.begin(f'writing {path} and {arm_path} (from {mcap})')
+    plot_run(r['rec'], s, mode, starts, r['t_end'], path, title, layout)
+    plot_arm(r['rec'], starts, moves, arm_path,
+             f'PUMA 560, mode {mode}: {title} (recorded joint states)')
+    progress.done()
+    print(format_table(mode, s, title))
+    return {'rec': r['rec'], 'stats': s, 'starts': starts}
+
+
+def report_cartesian(r: dict, rect, path: Path, mcap: Path, progress: Progress,
+                     layout: str) -> dict:  # fmt: skip
+    """The rectangle's numbers and figure from the recording: the wrist centre's distance
+    from the rectangle's sides while tracing (from the moment the target of corner 1 was
+    sent), the tool pose error at the end, the servo rate."""
+    from puma560_dynamics.rotations import quat_from_matrix
+    from puma560_dynamics.tool_kinematics import ToolKinematics
+
+    from .cartesian_path import plot_rectangle
+
+    st = r['rec']['state']
+    keep = np.all(np.isfinite(st['position']), axis=1)
+    t, q = st['stamp'][keep], st['position'][keep]
+    progress.begin(f'writing {path} (from {mcap})')
+    stats = plot_rectangle(t, q, rect, path, tracing_from=r['sent'][2],
+                           title='PUMA 560: the wrist centre traces a 0.3 m x 0.2 m rectangle\n'
+                           f'(Cartesian targets, operational space; real time, {layout})')
+    progress.done()
+    T = ToolKinematics().fk(q[-1])
+    dp = float(np.linalg.norm(T[:3, 3] - rect.corners[0]))
+    qe = quat_from_matrix(T[:3, :3])
+    do = float(2 * np.arccos(min(1.0, abs(float(np.dot(qe, rect.orientation))))))
+    t0, t1 = r['sent'][0], r['t_end']
+    periods = _loop(r['rec'], 'servo_node', 'periods', t0, t1)
+    spans = _loop(r['rec'], 'servo_node', 'window_s', t0, t1)
+    hz = float(periods.sum() / spans.sum()) if spans.size else float('nan')
+    print(f'cartesian: a {rect.corners[1][1] - rect.corners[0][1]:.2f} m x '
+          f'{rect.corners[0][2] - rect.corners[3][2]:.2f} m rectangle in base_link, five '
+          'targets (send_goal --pose)')
+    print(f'wrist centre from the sides while tracing: max {stats["max_side_distance_mm"]:.3f}'
+          f' mm, RMS {stats["rms_side_distance_mm"]:.3f} mm ({stats["samples"]} joint states)')
+    print(f'tool at the end: {1e3 * dp:.4f} mm and {np.rad2deg(do):.4f} deg from the target')
+    print(f'servo rate     {hz:7.1f} Hz  (its /diagnostics)')
+    return stats
+
+
 def _paths(out: Path, modes) -> dict[str, Path]:
     if len(modes) == 1:
         return {modes[0]: out}
@@ -693,7 +779,9 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(
         prog='python -m puma560_control.demo', description=__doc__.strip().split('\n\n')[0]
     )
-    ap.add_argument('--mode', choices=[*MODES, 'all'], default='computed_torque')
+    ap.add_argument('--mode', choices=[*MODES, 'all', CARTESIAN], default='computed_torque',
+                    help="a control law, 'all' (the three), or 'cartesian' (the wrist centre "
+                    'traces a rectangle, operational space)')
     ap.add_argument('--out', type=Path, default=Path('demo.png'),
                     help='figure (PNG) path; the recording goes beside it (.mcap)')
     ap.add_argument('--layout', choices=sorted(LAYOUTS), default='container',
@@ -717,27 +805,16 @@ def main(argv=None) -> int:
         for mode in modes:
             progress = Progress(mode)
             mcap = paths[mode].with_suffix('.mcap')
-            r = run_mode(mode, moves, progress, mcap, args.layout)
-            # the goals' starts: after the servo accepted them (its log), else after they
-            # were sent; not just any onset: a resume after lost joint states is one too
-            accepted = accepted_goals(r['logs'].get('servo_node', '')
-                                      + r['logs'].get('container', ''))  # fmt: skip
-            after = [t - 0.05 for t in accepted] if len(accepted) == len(moves) else r['sent']
-            starts = move_starts(r['rec'], after)
-            windows = [(t, min(t + m.duration + SETTLE_WINDOW_S, r['t_end']))
-                       for t, m in zip(starts, moves, strict=True)]  # fmt: skip
-            s = summarize(r['rec'], windows, r['t_end'])
-            runs[mode] = {'rec': r['rec'], 'stats': s, 'starts': starts}
-            arm_path = paths[mode].with_name(f'{paths[mode].stem}_arm{paths[mode].suffix}')
-            progress.begin(f'writing {paths[mode]} and {arm_path} (from {mcap})')
-            plot_run(r['rec'], s, mode, starts, r['t_end'], paths[mode], title, layout)
-            plot_arm(r['rec'], starts, moves, arm_path,
-                     f'PUMA 560, mode {mode}: {title} (recorded joint states)')
-            progress.done()
-            print(format_table(mode, s, title))
+            if mode == CARTESIAN:
+                goals, rect = rectangle_goals()
+                r = run_mode(mode, goals, progress, mcap, args.layout)
+                report_cartesian(r, rect, paths[mode], mcap, progress, layout)
+            else:
+                r = run_mode(mode, goal_args(moves), progress, mcap, args.layout)
+                runs[mode] = report_joint(r, mode, moves, title, paths[mode], mcap, progress,
+                                          layout)  # fmt: skip
             if not all(r['settled']):
-                print(f'NOTE: not every move settled within {SETTLE_TOLERANCE_DEG:g} deg of '
-                      'its goal')  # fmt: skip
+                print('NOTE: not every goal settled within its tolerance')
             cpu = {**r['cpu'], 'send_goal': sum(r['cpu_send_goal'])}
             print(f'layout: {layout}; CPU over {r["wall"]:.1f} s (of {os.cpu_count()} cores): '
                   + ', '.join(f'{n} {100 * c / r["wall"]:.0f}%' for n, c in cpu.items()

@@ -71,7 +71,7 @@ def test_quick_demo_prints_the_table_and_draws(tmp_path):
     assert float(DYNAMICS.search(r.stdout).group(1)) > 0.0, text
     assert out.exists() and out.stat().st_size > 10_000
     assert (tmp_path / 'd_arm.png').stat().st_size > 10_000
-    assert 'move 2/2' in r.stderr  # progress was shown
+    assert 'goal 2/2' in r.stderr  # progress was shown
     assert 'all exited 0' in r.stderr
     # the recording the numbers come from: complete, every message decodable
     rec = read_recording(tmp_path / 'd.mcap')
