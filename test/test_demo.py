@@ -181,3 +181,33 @@ def test_diagnostics_series_from_messages():
     np.testing.assert_array_equal(d['servo_node']['periods'], [990.0, 1000.0])
     np.testing.assert_array_equal(d['servo_node']['log_time'], [1.0, 2.0])
     assert 'note' not in d['servo_node'] and d['arm_sim']['rate_hz'].tolist() == [9.0, 9.0]
+
+
+@pytest.mark.processes
+def test_cartesian_demo_traces_the_rectangle(tmp_path):
+    """``--mode cartesian``: the joint move, the five Cartesian targets, the figure and the
+    recording it came from; the wrist centre near the sides (loosely: real time on a shared
+    machine; the 0.5 mm goal is asserted in lockstep, test_cartesian_path.py)."""
+    out = tmp_path / 'c.png'
+    cmd = [sys.executable, '-m', 'puma560_control.demo', '--mode', 'cartesian', '--out', str(out)]
+    p = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                         text=True)  # fmt: skip
+    try:
+        stdout, stderr = p.communicate(timeout=180)
+    except subprocess.TimeoutExpired:
+        p.send_signal(signal.SIGINT)
+        stdout, stderr = p.communicate(timeout=30)
+        pytest.fail(f'the demo took more than 180 s\n{stdout}\n{stderr}')
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+    text = f'--- stdout\n{stdout}\n--- stderr\n{stderr}'
+    assert p.returncode == 0, text
+    assert 'goal 6/6' in stderr and 'NOT settled' not in stderr, text
+    m = re.search(r'from the sides while tracing: max (\S+) mm', stdout)
+    assert m and 0.0 < float(m.group(1)) < 5.0, text
+    assert out.stat().st_size > 10_000
+    rec = read_recording(tmp_path / 'c.mcap')
+    assert len(rec['/target_pose'].messages) == 5  # the five corners
+    assert len(rec['/joint_trajectory'].messages) == 1  # the move to the start
