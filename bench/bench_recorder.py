@@ -1,166 +1,108 @@
 """
-Does recording disturb the servo loop? The three console scripts in real time with the
-shipped config/puma560.yaml, the standard goal (send_goal --deg 45 -30 60 30 45 60 --time 2),
-and the servo's rate counted from /servo_node/error over a window, alternately without and
-with ``python -m puma560_control.record`` running as a fourth process (ABAB...).
+Does recording disturb the servo loop? Each layout of the demo and the benchmark (the
+container with dynamics_node separate, and three processes) in real time with the shipped
+config/puma560.yaml and the motion of :data:`loopmon.MOTION`, alternately without and with
+``python -m puma560_control.record`` (its default topics, joint_states and effort_commands at
+1 kHz among them) as one more process (ABAB...), measured as bench_servo_loop measures: the
+servo's own rate and missed periods (/diagnostics), the loop's CPU, the recorder's CPU, and
+what it recorded (messages, and lost ones counted from the publishers' sequence numbers).
 
-    .venv/bin/python bench/bench_recorder.py [--rounds 2] [--window 8]
+    .venv/bin/python bench/bench_recorder.py [--rounds 2] [--duration 8]
 
-Prints per run the servo rate [Hz], and with the recorder its CPU [% of a core] and what it
-recorded. Indicative only: the machine is shared and the nodes are being changed.
+One run's numbers on a shared machine: nothing passes or fails on time. Writes
+``bench/out/recorder.json``.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
-import signal
-import subprocess
+import re
 import sys
-import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
+from benchutil import BIN, CONFIG, OUT, fmt_markdown, fmt_table, isolate_ros, machine_line  # noqa: E402, I001
 
-from puma560_control.ros_domain import isolate  # noqa: E402
+domain = isolate_ros(localhost=True)
 
-BIN = Path(sys.executable).parent
-CONFIG = ROOT / 'config' / 'puma560.yaml'
-TICK = os.sysconf('SC_CLK_TCK')
-EXECUTOR = 'single'
-COMPRESSION = 'zstd'
+import loopmon  # noqa: E402
+
+LAYOUTS = ('container (arm_sim + servo_node), dynamics_node separate', 'three processes')
 
 
-def cpu_seconds(pid: int) -> float:
-    """utime + stime of a process [s] (/proc/<pid>/stat)."""
-    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / TICK
+def recorded(log: Path) -> tuple[int | None, int | None]:
+    """(messages written, messages lost) from the recorder's summary in its log
+    (:func:`puma560_control.record.format_summary`: the lost column is the last; '-' where
+    it cannot be counted)."""
+    text = log.read_text(errors='replace') if log.exists() else ''
+    total = re.search(r'recorded .*: (\d+) messages', text)
+    lines = text.splitlines()
+    head = next((k for k, ln in enumerate(lines) if ln.startswith('topic')), None)
+    lost = 0
+    for ln in lines[head + 1:] if head is not None else []:
+        fields = ln.split()
+        if len(fields) >= 5 and fields[0].startswith('/') and fields[4].isdigit():
+            lost += int(fields[4])
+    return (int(total.group(1)) if total else None), lost
 
 
-def start(cmd, log):
-    return subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, cwd=ROOT,
-                            start_new_session=True)  # fmt: skip
-
-
-def stop(procs, grace=8.0):
-    for p in procs:
-        if p.poll() is None:
-            os.killpg(p.pid, signal.SIGINT)
-    deadline = time.monotonic() + grace
-    for p in procs:
-        try:
-            p.wait(timeout=max(deadline - time.monotonic(), 0.1))
-        except subprocess.TimeoutExpired:
-            os.killpg(p.pid, signal.SIGKILL)
-            p.wait()
-    return [p.returncode for p in procs]
-
-
-def sequence_gaps(path: Path) -> dict[str, int]:
-    """Per topic, messages missing between the recorded publication sequence numbers."""
-    from mcap.reader import make_reader
-
-    seqs: dict[str, list[int]] = {}
-    with open(path, 'rb') as f:
-        for _, channel, message in make_reader(f).iter_messages(log_time_order=False):
-            seqs.setdefault(channel.topic, []).append(message.sequence)
-    return {t: int(np.clip(np.diff(s) - 1, 0, None).sum()) for t, s in seqs.items()}
-
-
-def one_run(with_recorder: bool, window: float, tmp: Path, k: int) -> dict:
-    import rclpy
-    from rclpy.context import Context
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.node import Node
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
-    from sensor_msgs.msg import JointState
-
-    log = open(tmp / f'run{k}.log', 'w')  # noqa: SIM115
-    procs = []
-    ctx = Context()
-    rclpy.init(context=ctx)
-    node = Node('bench_counter', context=ctx)
-    ex = SingleThreadedExecutor(context=ctx)
-    ex.add_node(node)
-    stamps = []
-    node.create_subscription(JointState, '/servo_node/error',
-                             lambda m: stamps.append(time.monotonic()),
-                             QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
-    out = {'recorder': with_recorder}
-    try:
-        for name in ('arm_sim', 'dynamics_node', 'servo_node'):
-            procs.append(start([str(BIN / name), '--ros-args', '--params-file', str(CONFIG)],
-                               log))  # fmt: skip
-        rec = None
-        if with_recorder:
-            rec = start([sys.executable, '-m', 'puma560_control.record', '--out',
-                         str(tmp / f'run{k}.mcap'), '--duration', str(window + 20),
-                         '--executor', EXECUTOR, '--compression', COMPRESSION], log)
-            procs.append(rec)
-        deadline = time.monotonic() + 60
-        while len(stamps) < 200:
-            ex.spin_once(timeout_sec=0.05)
-            assert time.monotonic() < deadline, 'the servo loop did not start'
-        time.sleep(1.0 if with_recorder else 0.0)  # the recorder subscribes (0.1 s period)
-        goal = subprocess.run([str(BIN / 'send_goal'), '--deg', '45', '-30', '60', '30', '45',
-                               '60', '--time', '2'], cwd=ROOT, capture_output=True,
-                              timeout=60)  # fmt: skip
-        out['goal_rc'] = goal.returncode
-        n0, t0 = len(stamps), time.monotonic()
-        c0 = cpu_seconds(rec.pid) if rec else 0.0
-        while time.monotonic() - t0 < window:
-            ex.spin_once(timeout_sec=0.05)
-        n1, t1 = len(stamps), time.monotonic()
-        out['servo_hz'] = (n1 - n0) / (t1 - t0)
-        if rec:
-            out['recorder_cpu'] = 100 * (cpu_seconds(rec.pid) - c0) / (t1 - t0)
-    finally:
-        out['exit'] = stop(procs)
-        ex.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown(context=ctx)
-        log.close()
-    return out
-
-
-def main() -> int:
+def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     ap.add_argument('--rounds', type=int, default=2)
-    ap.add_argument('--window', type=float, default=8.0, help='counting window [s]')
-    ap.add_argument('--executor', choices=('single', 'events'), default='single',
-                    help="the recorder's executor")
-    ap.add_argument('--compression', choices=('zstd', 'lz4', 'none'), default='zstd')
-    args = ap.parse_args()
-    global EXECUTOR, COMPRESSION
-    EXECUTOR, COMPRESSION = args.executor, args.compression
-    isolate(localhost=True)
-    with tempfile.TemporaryDirectory() as d:
-        tmp = Path(d)
-        results = []
-        for k in range(2 * args.rounds):
-            r = one_run(bool(k % 2), args.window, tmp, k)
-            results.append(r)
-            extra = ''
-            if r['recorder']:
-                from puma560_control.recording import recording_info
-                info = recording_info(tmp / f'run{k}.mcap')
-                counts = {t: c for t, _, c, _ in info.topics}
-                gaps = sequence_gaps(tmp / f'run{k}.mcap')
-                extra = (f', recorder CPU {r["recorder_cpu"]:.0f} % of a core, recorded '
-                         f'{info.message_count} messages in {info.duration_s:.1f} s '
-                         f'(/servo_node/error {counts.get("/servo_node/error", 0)}), '
-                         f'sequence gaps {sum(gaps.values())} {gaps}')
-            print(f'run {k}: recorder {"on " if r["recorder"] else "off"}: servo '
-                  f'{r["servo_hz"]:.1f} Hz{extra}; exit codes {r["exit"]}', flush=True)
+    ap.add_argument('--duration', type=float, default=8.0, help='window per run [s]')
+    args = ap.parse_args(argv)
+    env = dict(os.environ)
+    logs = OUT / 'recorder_logs'
+    print(machine_line())
+    print(f'ROS_DOMAIN_ID={domain}; {args.rounds} rounds, {args.duration:g} s windows')
+    runs = []
+    t0 = time.perf_counter()
+    for k in range(args.rounds):
+        for layout in LAYOUTS:
+            for on in (False, True):
+                tag = f'{layout.split()[0]}_{k}_{"on" if on else "off"}'
+                mcap = logs / f'{tag}.mcap'
+                extra = ([('recorder', [sys.executable, '-m', 'puma560_control.record',
+                                        '--out', str(mcap)])] if on else [])  # fmt: skip
+                m = loopmon.run_layout(layout, 1000.0, args.duration, env=env, config=CONFIG,
+                                       bin_dir=BIN, logs=logs, tag=tag,
+                                       extra_processes=extra)  # fmt: skip
+                m['recorder'] = on
+                if on:
+                    m['recorded'], m['lost'] = recorded(logs / f'{tag}_recorder.log')
+                runs.append(m)
+                rec = (f', recorder CPU {m["cpu_pct"].get("recorder", 0):.0f} %, '
+                       f'{m["recorded"]} messages, {m["lost"]} lost' if on else '')
+                print(f'  [{loopmon.SHORT[layout]}, recorder {"on " if on else "off"}] servo '
+                      f'{m["servo_rate_hz"]:.1f} Hz, missed {m["servo_missed"]:.0f}, loop CPU '
+                      f'{m["cpu_loop_pct"]:.0f} %{rec}, others {m["others_pct"]:.0f} %',
+                      flush=True)  # fmt: skip
+    headers = ['layout', 'recorder', 'servo Hz (runs)', 'missed (runs)', 'loop CPU %',
+               'recorder CPU %', 'recorded', 'lost']  # fmt: skip
+    rows = []
+    for layout in LAYOUTS:
         for on in (False, True):
-            hz = [r['servo_hz'] for r in results if r['recorder'] == on]
-            rates = ', '.join(f'{h:.1f}' for h in hz)
-            print(f'recorder {"on " if on else "off"}: servo rate {rates} Hz '
-                  f'(mean {sum(hz) / len(hz):.1f})')
+            rs = [m for m in runs if m['layout'] == layout and m['recorder'] == on]
+            rows.append([loopmon.SHORT[layout], 'on' if on else 'off',
+                         ', '.join(f'{m["servo_rate_hz"]:.1f}' for m in rs),
+                         ', '.join(f'{m["servo_missed"]:.0f}' for m in rs),
+                         '/'.join(f'{m["cpu_loop_pct"]:.0f}' for m in rs),
+                         '/'.join(f'{m["cpu_pct"].get("recorder", 0):.0f}' for m in rs)
+                         if on else '-',
+                         '/'.join(str(m.get('recorded')) for m in rs) if on else '-',
+                         '/'.join(str(m.get('lost')) for m in rs) if on else '-'])  # fmt: skip
+    print()
+    print(fmt_table(headers, rows, 'The servo loop without and with a recorder (1 kHz; runs '
+                    'alternated)'))
+    print(f'\n{time.perf_counter() - t0:.0f} s. {machine_line()} (at the end)')
+    OUT.mkdir(parents=True, exist_ok=True)
+    (OUT / 'recorder.json').write_text(json.dumps({'runs': runs, 'markdown': fmt_markdown(
+        headers, rows)}, indent=1, default=float))  # fmt: skip
+    print(f'Wrote {OUT / "recorder.json"}')
     return 0
 
 

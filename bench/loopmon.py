@@ -392,14 +392,15 @@ def params_file(config: Path, rate_hz: float, out: Path, decimation: int = 4,
 def run_layout(layout: str, rate_hz: float, duration_s: float = MOTION_S, *, env: dict,
                config: Path, bin_dir: Path, logs: Path, tag: str, prefix_for=lambda name: (),
                extra_params: dict | None = None, startup_timeout: float = 90.0,
-               on_window=None) -> dict:  # fmt: skip
+               on_window=None, extra_processes=()) -> dict:  # fmt: skip
     """
     One measurement: the ``layout``'s processes (:data:`LAYOUTS`) at ``rate_hz`` (dynamics
     at a quarter), the monitor, the motion, a window of ``duration_s`` from the goal; the
     metrics (:func:`analyse`) plus CPU per process and the exit codes. ``prefix_for(name)``
     gives a process's command prefix (e.g. ``('ip', 'netns', 'exec', 'ns1')``);
     ``on_window(phase)`` is called at the window's 'start' and 'end' (its results are kept in
-    ``m['window_hooks']``).
+    ``m['window_hooks']``); ``extra_processes`` [(name, cmd)] are started after the
+    layout (e.g. a recorder) and measured alike.
     """
     logs.mkdir(parents=True, exist_ok=True)
     params = params_file(config, rate_hz, logs / f'{tag}_params.yaml', extra=extra_params)
@@ -411,6 +412,8 @@ def run_layout(layout: str, rate_hz: float, duration_s: float = MOTION_S, *, env
     try:
         for name, args in LAYOUTS[layout]:
             cmd = [str(bin_dir / name), *args, '--ros-args', '--params-file', str(params)]
+            procs.append(start(name, cmd, env, logs / f'{tag}_{name}.log', prefix_for(name)))
+        for name, cmd in extra_processes:
             procs.append(start(name, cmd, env, logs / f'{tag}_{name}.log', prefix_for(name)))
         nodes = [n for name, args in LAYOUTS[layout]
                  for n in (args if name == 'container' else [name]) if not n.startswith('-')]
@@ -441,7 +444,9 @@ def run_layout(layout: str, rate_hz: float, duration_s: float = MOTION_S, *, env
     data = json.loads(out.read_text())
     m = analyse(data, t0, t1, rate_hz)
     m['cpu_pct'] = {p.name: p.cpu_pct() for p in procs}
-    m['cpu_loop_pct'] = sum(v for k, v in m['cpu_pct'].items() if k != 'monitor' and v)
+    extra = {name for name, _ in extra_processes}
+    m['cpu_loop_pct'] = sum(v for k, v in m['cpu_pct'].items()
+                            if k != 'monitor' and k not in extra and v)  # fmt: skip
     m['machine_busy_pct'] = busy_pct(b0, b1)
     ours = sum(v for v in m['cpu_pct'].values() if v is not None)
     m['others_pct'] = m['machine_busy_pct'] * (os.cpu_count() or 1) - ours
