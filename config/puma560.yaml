@@ -92,6 +92,7 @@ servo_node:
     max_replans: 4
     target_frames: [base_link]
     quaternion_tolerance: 0.001
+    task_terms_on_demand: true       # task_terms subscribed from the first Cartesian target
     tool_offset: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]   # as dynamics_node's
     thread_priority: 0
     cpu_affinity: []

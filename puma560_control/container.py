@@ -54,7 +54,7 @@ def wire(nodes: list) -> None:
         arm.attach_state_listener(dyn)
         dyn.take_in_process()
     if dyn is not None and servo is not None:
-        dyn.attach_terms_listener(servo.take_terms)
+        dyn.attach_terms_listener(servo.take_terms, servo.wants_task_terms)
     if servo is not None and (arm is not None or dyn is not None):
         servo.take_in_process(state=arm is not None, terms=dyn is not None)
 

@@ -20,7 +20,9 @@ Publishes ``dynamics_terms`` (std_msgs/Float64MultiArray, layout in
 :mod:`puma560_control.terms_msg`: the terms with the configuration and the stamp of the
 joint state they were computed at), reliable, depth 1: the servo needs only the newest.
 
-With ``task_terms: true`` (the default) it also publishes, at the same rate and with the
+With ``task_terms: true`` (the default) it also publishes, while somebody subscribes
+(the servo does from its first Cartesian target on: joint-space control pays nothing for
+them), at the same rate and with the
 same stamp, ``task_terms`` (std_msgs/Float64MultiArray, labelled blocks of
 :mod:`puma560_control.task_terms`, reliable, depth 1): the configuration-only terms of
 operational-space control of the tool frame (``tool_offset`` in frame 6), computed from the
@@ -163,6 +165,7 @@ class DynamicsNode(Node):
         self.loop = LoopStats(self.period)
         self._wire = JointStateWire(p['joint_names'])
         self._listener: Callable[[DynamicsTerms], None] | None = None
+        self._listener_wants_task: Callable[[], bool] | None = None
         self._last_stamp: float | None = None
         self._slow_run, self._slow_warned = 0, False
         self.pub = self.create_publisher(Float64MultiArray, DYNAMICS_TERMS, STREAM_PUB_QOS)
@@ -216,9 +219,15 @@ class DynamicsNode(Node):
             self.state_sub = None
         self.get_logger().info('in process: decimated joint states direct')
 
-    def attach_terms_listener(self, listener: Callable[[DynamicsTerms], None]) -> None:
-        """Hand every new set of terms to ``listener`` (the servo in this process)."""
+    def _wants_task(self) -> bool:
+        return self._listener_wants_task is None or self._listener_wants_task()
+
+    def attach_terms_listener(self, listener: Callable[[DynamicsTerms], None],
+                              wants_task: Callable[[], bool] | None = None) -> None:  # fmt: skip
+        """Hand every new set of terms to ``listener`` (the servo in this process), with
+        task terms whenever ``wants_task()`` (default: always)."""
         self._listener = listener
+        self._listener_wants_task = wants_task
 
     def _after_state(self, start: float, restarts: int, reason: str | None) -> None:
         if reason:
@@ -266,7 +275,9 @@ class DynamicsNode(Node):
             return
         q, stamp = self.state.q, self.state.stamp
         A, B, C, g = self.model.terms(q)
-        task = self._task_terms(A, q) if self.with_task_terms else None
+        wanted = (self._wants_task() if self._listener is not None
+                  else self.task_pub is not None and self.task_pub.get_subscription_count() > 0)
+        task = self._task_terms(A, q) if self.with_task_terms and wanted else None
         if self._listener is not None:
             self._listener(DynamicsTerms(stamp, q, A, B, C, g, task))
             if self.pub.get_subscription_count():  # observers only

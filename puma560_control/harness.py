@@ -83,6 +83,9 @@ class LockstepLoop:
             # lost sensor: the servo's state timeout is as long as the arm's.
             self.servo_params = {'trigger': 'joint_state', 'log_period_s': 0.0,
                                  'state_timeout_s': 1.0, 'state_qos': 'reliable',
+                                 # task terms from the start: lockstep results do not depend
+                                 # on when a late subscription matches
+                                 'task_terms_on_demand': False,
                                  'diagnostics_period_s': 0.0,
                                  **(servo if isinstance(servo, dict) else {})}  # fmt: skip
             self.logs: list[tuple[str, int, str]] = []  # (node, level, text) from /rosout

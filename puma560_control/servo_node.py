@@ -271,6 +271,9 @@ PARAMS = [
           '(base_link: frame 0 of Table A1)', 'strs', _non_empty),
     Param('quaternion_tolerance', 0.001, 'allowed abs(norm(q) - 1) of a target orientation',
           'float', positive),
+    Param('task_terms_on_demand', True, 'subscribe task_terms (and have them computed) only '
+          'from the first Cartesian target on: joint-space control pays nothing for them; '
+          'false: from the start', 'bool'),
     Param('tool_offset', list(IDENTITY_TOOL), 'tool frame in frame 6: position [m] and '
           'quaternion x y z w (must equal dynamics_node.tool_offset)', 'floats', _tool_offset),
     *scheduling_params(),
@@ -338,8 +341,12 @@ class ServoNode(Node):
                                                   raw=True)  # fmt: skip
         self.terms_sub = self.create_subscription(Float64MultiArray, DYNAMICS_TERMS,
                                                   self._on_terms, qos)  # fmt: skip
-        self.task_sub = self.create_subscription(Float64MultiArray, TASK_TERMS,
-                                                 self._on_task_terms, qos)  # fmt: skip
+        self._qos = qos
+        self._in_process_terms = False
+        self.cartesian_used = not p['task_terms_on_demand']  # wants task terms
+        self.task_sub = None
+        if self.cartesian_used:
+            self._subscribe_task_terms()
         self.create_subscription(JointTrajectory, JOINT_TRAJECTORY, self._on_goal, GOAL_QOS)
         self.source = ModelSource(p['variant'], p['constants'])
         self.create_subscription(Inertia, PAYLOAD, self._on_payload, LATCHED_QOS)
@@ -395,6 +402,7 @@ class ServoNode(Node):
         if terms and self.task_sub is not None:
             self.destroy_subscription(self.task_sub)
             self.task_sub = None
+        self._in_process_terms = terms
         how = 'direct' if terms else 'topic'
         self.get_logger().info(f'in process: joint states {"direct" if state else "topic"}, '
                                f'dynamics_terms and task_terms {how}')
@@ -409,6 +417,16 @@ class ServoNode(Node):
 
     def _on_task_terms(self, msg: Float64MultiArray) -> None:
         self.core.accept_task_terms(msg)
+
+    def _subscribe_task_terms(self) -> None:
+        if self.task_sub is None and not self._in_process_terms:
+            self.task_sub = self.create_subscription(Float64MultiArray, TASK_TERMS,
+                                                     self._on_task_terms, self._qos)  # fmt: skip
+
+    def wants_task_terms(self) -> bool:
+        """Whether the configuration node should compute and send task terms: from the first
+        Cartesian target on (``task_terms_on_demand``), else always."""
+        return self.cartesian_used
 
     def _on_goal(self, msg: JointTrajectory) -> None:
         self.core.accept_goal(msg.joint_names, points_of(msg.points))
@@ -431,7 +449,11 @@ class ServoNode(Node):
         m, z, _, _ = self.source.payload
         self.get_logger().info(f'payload {m:g} kg at z6 = {z:g} m: {model!r}')
     def _on_pose(self, msg: PoseStamped) -> None:
-        self.core.accept_pose(msg.pose.position, msg.pose.orientation, msg.header.frame_id)
+        accepted = self.core.accept_pose(msg.pose.position, msg.pose.orientation,
+                                         msg.header.frame_id)  # fmt: skip
+        if accepted and not self.cartesian_used:  # from now on task terms are worth their cost
+            self.cartesian_used = True
+            self._subscribe_task_terms()
 
     # -- the period --------------------------------------------------------------------
     def _on_timer(self) -> None:

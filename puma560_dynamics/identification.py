@@ -966,7 +966,7 @@ def filtered_regressor(q, dt: float, tau=None, cutoff_hz: float = DEFAULT_CUTOFF
     this ~1.5e-5 (bench/bench_identification.py). The prefilter, far above the motion's
     bandwidth, costs nothing there but keeps quantised positions from turning into huge
     differences: with q rounded to 1e-4 rad the same floor is 0.27 % with it, 1.7 %
-    without (docs/identification.md).
+    without (docs/IDENTIFICATION.md).
 
     q (N, 6) [rad] sampled every dt [s]; tau (N, 6) [N m] or None. Returns (Y (M, 6, P),
     filtered tau (M, 6) or None, the kept sample indices (M,)).

@@ -234,6 +234,8 @@ def test_task_terms_message_and_in_process_link(context):
     """dynamics_node's task_terms: the labelled layout of task_terms.py, the terms of the
     same explicit model's A at the same q and stamp as its dynamics_terms; and in one
     process (container.wire) both go to the servo by one direct call."""
+    import time
+
     from puma560_control import container, task_terms
     from puma560_control.contract import TASK_TERMS_BLOCKS, blocks_layout
     from puma560_dynamics.operational import task_terms as compute_task_terms
@@ -241,9 +243,13 @@ def test_task_terms_message_and_in_process_link(context):
 
     assert blocks_layout(TASK_TERMS_BLOCKS) == task_terms.layout()
     dyn = dynamics_node.DynamicsNode(context=context)
-    servo = servo_node.ServoNode(context=context)
+    servo = servo_node.ServoNode(context=context, parameter_overrides=[
+        Parameter('task_terms_on_demand', value=False)])  # subscribed from the start
     try:
         sent = []
+        deadline = time.monotonic() + 10.0  # task terms go out only while subscribed
+        while dyn.task_pub.get_subscription_count() == 0 and time.monotonic() < deadline:
+            time.sleep(0.01)
         dyn.task_pub.publish = sent.append  # the topic path: what would go out
         q = np.deg2rad([10.0, -40.0, 70.0, 5.0, 30.0, -5.0])
         dyn.on_state_in_process(q, np.zeros(6), 2_000_000_000)
@@ -264,7 +270,29 @@ def test_task_terms_message_and_in_process_link(context):
         dyn.on_state_in_process(q, np.zeros(6), 2_004_000_000)
         assert servo.core.terms.stamp == servo.core.task_stamp == 2.004
         np.testing.assert_array_equal(servo.core.task.Lambda, want.Lambda)
-        assert len(sent) == 1  # nobody subscribes task_terms: not published
+        assert len(sent) == 1  # nobody subscribes task_terms now: not published
+    finally:
+        servo.destroy_node()
+        dyn.destroy_node()
+
+
+def test_task_terms_only_from_the_first_cartesian_target(context):
+    """task_terms_on_demand (the default): the servo neither subscribes task_terms nor has
+    them computed in process until it accepts its first Cartesian target; joint-space
+    control pays nothing for them."""
+    from puma560_control import container
+
+    dyn = dynamics_node.DynamicsNode(context=context)
+    servo = servo_node.ServoNode(context=context)
+    try:
+        assert servo.task_sub is None and not servo.wants_task_terms()
+        container.wire([dyn, servo])
+        q = np.deg2rad([0.0, -30.0, 60.0, 0.0, 45.0, 0.0])
+        dyn.on_state_in_process(q, np.zeros(6), 1_000_000_000)
+        assert servo.core.terms is not None and servo.core.terms.task is None
+        servo.cartesian_used = True  # what an accepted target does (test_cartesian_nodes)
+        dyn.on_state_in_process(q, np.zeros(6), 1_004_000_000)
+        assert servo.core.terms.task is not None and servo.core.task_stamp == 1.004
     finally:
         servo.destroy_node()
         dyn.destroy_node()
