@@ -31,10 +31,13 @@ jitter this VM allows). The floor of a layout: two processes for "three processe
 loop crosses a process boundary twice per period), the timer for the containers (the loop
 is a timer and function calls).
 
-Then: the QoS of the streams in the three-process layout (best effort, the shipped choice,
-against reliable); optional scheduling (SCHED_FIFO 50 and CPU pinning) for the container;
-and per layout the highest servo rate (1.5, 2, 3, 4 kHz) at which it still achieves
->= 99 % with its CPU under one core.
+Every configuration runs ``--repeats`` times (3), the configurations interleaved round by
+round so that each sees the same noise; the tables give the medians, every run is listed,
+and each goal says in how many runs it was met. Besides the four layouts: the three
+processes with reliable stream subscriptions (against the shipped best effort), and the
+container with SCHED_FIFO 50 or with CPU pinning (optional scheduling). Then each layout
+once at 1.5, 2 and 3 kHz (with an empty timer's floor at each rate): the highest servo rate
+at which it still achieves >= 99 % with its CPU under one core.
 
 These are one run's numbers on a shared machine: nothing here passes or fails on time.
 Writes ``bench/out/servo_loop.json`` (``servo_loop_quick.json`` with ``--quick``); logs in
@@ -69,7 +72,7 @@ domain = isolate_ros(localhost=True)  # before rclpy is imported (loopmon.lockst
 import loopmon  # noqa: E402
 
 GOAL_HZ = 1000.0
-SEARCH_HZ = (1500.0, 2000.0, 3000.0, 4000.0)
+SEARCH_HZ = (1500.0, 2000.0, 3000.0)
 # The issue's goals per layout: CPU [% of one core], rate [Hz], RMS ratio, latency p50 [us]
 GOALS = {'three processes': (80.0, 990.0, 2.0, 500.0),
          'container (arm_sim + servo_node), dynamics_node separate': (50.0, 990.0, 2.0, 200.0)}
@@ -82,6 +85,7 @@ def main(argv=None) -> int:
     ap.add_argument('--layouts', type=int, nargs='+', help='indices into loopmon.LAYOUTS')
     ap.add_argument('--no-search', action='store_true', help='skip the highest-rate search')
     ap.add_argument('--duration', type=float, help='window per run [s] (10)')
+    ap.add_argument('--repeats', type=int, default=3, help='runs per configuration (3)')
     args = ap.parse_args(argv)
     duration = args.duration or (5.0 if args.quick else loopmon.MOTION_S)
     names = list(loopmon.LAYOUTS)
@@ -130,70 +134,94 @@ def main(argv=None) -> int:
               f'{m["rms_ratio"]:.2f}, others {m["others_pct"]:.0f} %', flush=True)  # fmt: skip
         return m
 
-    # -- the layouts at 1 kHz
-    runs = [measure(layout, GOAL_HZ, f'{i}_1000') for i, layout in enumerate(layouts)]
-    report['layouts'] = runs
-    headers, rows = loopmon.layout_table(runs)
-    print()
-    print(fmt_table(headers, rows, "Layouts at 1 kHz (CPU of the layout's processes in % of "
-                    'one core; floor: the least such a layout costs here; servo Hz from its '
-                    '/diagnostics, commands Hz received by arm_sim; lat = state published -> '
-                    'its command received, at arm_sim; RMS x = real-time tracking RMS / '
-                    'lockstep; others = the rest of the machine, % of one core)'))
-    report['layouts_markdown'] = fmt_markdown(headers, rows)
-    verdicts = goal_lines(runs)
+    # -- the configurations at 1 kHz, in interleaved rounds (each sees the same noise)
+    configs = [(loopmon.SHORT[layout], layout, None) for layout in layouts]
+    if not args.quick:
+        configs += [
+            ('three processes, reliable streams', 'three processes',
+             {'arm_sim': {'command_qos': 'reliable'}, 'servo_node': {'state_qos': 'reliable'},
+              'dynamics_node': {'state_qos': 'reliable'}}),
+            ('container + dynamics, SCHED_FIFO 50', names[1],
+             {n: {'thread_priority': 50} for n in ('arm_sim', 'servo_node', 'dynamics_node')}),
+            ('container + dynamics, pinned (loop CPU 1, dynamics CPU 0)', names[1],
+             {'arm_sim': {'cpu_affinity': [1]}, 'servo_node': {'cpu_affinity': [1]},
+              'dynamics_node': {'cpu_affinity': [0]}}),
+        ]  # fmt: skip
+    samples = {label: [] for label, _, _ in configs}
+    for r in range(args.repeats):
+        for k, (label, layout, extra) in enumerate(configs):
+            if extra is not None and layout not in layouts:
+                continue
+            samples[label].append(measure(layout, GOAL_HZ, f'{k}_{r}', extra))
+    med = {label: loopmon.median_run(rs) for label, rs in samples.items() if rs}
+    report['runs'] = samples
+    report['median'] = med
+
+    def table(labels, title):
+        rs = [med[x] for x in labels if x in med]
+        headers, rows = loopmon.layout_table(rs, [x for x in labels if x in med])
+        print()
+        print(fmt_table(headers, rows, title))
+        return fmt_markdown(headers, rows)
+
+    report['layouts_markdown'] = table(
+        [loopmon.SHORT[x] for x in layouts],
+        f"Layouts at 1 kHz, median of {args.repeats} interleaved runs (CPU of the layout's "
+        'processes in % of one core; floor: the least such a layout costs here; servo Hz from '
+        'its /diagnostics, commands Hz received by arm_sim; lat = state published -> its '
+        'command received, at arm_sim; RMS x = real-time tracking RMS / lockstep; others = '
+        'the rest of the machine, % of one core)')
+    spread = []
+    for label, rs in samples.items():
+        hz = ', '.join(f'{m["servo_rate_hz"]:.1f}' for m in rs)
+        cpu = ', '.join(f'{m["cpu_loop_pct"]:.0f}' for m in rs)
+        spread.append(f'  {label}: servo Hz {hz}; CPU % {cpu}')
+    print('every run:')
+    print('\n'.join(spread))
+    report['spread'] = spread
+    verdicts = goal_lines(samples)
     print('\n'.join(verdicts))
     report['goals'] = verdicts
-
     if not args.quick:
-        # -- QoS of the streams, three processes
-        three = next((m for m in runs if m['layout'] == 'three processes'), None)
-        if three is not None:
-            rel = {'arm_sim': {'command_qos': 'reliable'},
-                   'servo_node': {'state_qos': 'reliable'},
-                   'dynamics_node': {'state_qos': 'reliable'}}  # fmt: skip
-            m = measure('three processes', GOAL_HZ, 'qos_reliable', rel)
-            report['qos'] = {'best_effort': three, 'reliable': m}
-            headers, rows = loopmon.layout_table([three, m], ['best effort (shipped)', 'reliable'])
-            print()
-            print(fmt_table(headers, rows, 'Three processes: stream QoS of the subscribers'))
-            report['qos_markdown'] = fmt_markdown(headers, rows)
-        # -- scheduling, the container
-        cont = next((m for m in runs if m['layout'].startswith('container (arm')), None)
-        if cont is not None:
-            fifo = {n: {'thread_priority': 50} for n in ('arm_sim', 'servo_node',
-                                                         'dynamics_node')}  # fmt: skip
-            pinned = {n: {'cpu_affinity': [1]} for n in ('arm_sim', 'servo_node')}
-            pinned['dynamics_node'] = {'cpu_affinity': [0]}
-            sched = [cont, measure(cont['layout'], GOAL_HZ, 'fifo', fifo),
-                     measure(cont['layout'], GOAL_HZ, 'pinned', pinned)]  # fmt: skip
-            report['scheduling'] = sched
-            headers, rows = loopmon.layout_table(sched, ['normal (shipped)', 'SCHED_FIFO 50',
-                                                 'pinned: loop CPU 1, dynamics CPU 0'])
-            print()
-            print(fmt_table(headers, rows, 'Container + dynamics: optional scheduling'))
-            report['scheduling_markdown'] = fmt_markdown(headers, rows)
-    # -- the highest rate per layout
+        report['qos_markdown'] = table(['three processes', 'three processes, reliable streams'],
+                                       'Three processes: the stream subscriptions best effort '
+                                       '(shipped) or reliable (median)')
+        report['scheduling_markdown'] = table(
+            [loopmon.SHORT[names[1]], 'container + dynamics, SCHED_FIFO 50',
+             'container + dynamics, pinned (loop CPU 1, dynamics CPU 0)'],
+            'Container + dynamics: optional scheduling (median)')
+
+    # -- higher rates: each layout once per rate (dynamics at a quarter), the timer's floor
     if not (args.quick or args.no_search):
-        best = {}
+        best, search = {}, []
+        for rate in SEARCH_HZ:
+            loopmon.wait_quiet()
+            f = loopmon.floor('timer', env, rate)
+            print(f'  floor timer at {rate:g} Hz: CPU {f["cpu_pct"]:.1f} %, missed '
+                  f'{f["missed"]} of {f["periods"]}', flush=True)  # fmt: skip
+            search.append({'rate_hz': rate, 'timer_floor': f})
         for i, layout in enumerate(layouts):
-            base = next(m for m in runs if m['layout'] == layout)
-            held = base if loopmon.sustains(base) else None
+            m1 = med[loopmon.SHORT[layout]]
+            best[layout] = GOAL_HZ if loopmon.sustains(m1) else None
             for rate in SEARCH_HZ:
-                if held is None:
-                    break
                 m = measure(layout, rate, f'{i}_{rate:g}')
-                report.setdefault('search', []).append(m)
-                if not loopmon.sustains(m):
-                    break
-                held = m
-            best[layout] = None if held is None else held['rate_hz']
+                search.append(m)
+                if loopmon.sustains(m):
+                    best[layout] = rate
+                elif m['cpu_loop_pct'] >= 100.0 or m['servo_rate_hz'] < 0.9 * rate:
+                    break  # clearly past what this layout holds here
+        report['search'] = search
         report['highest_rate_hz'] = best
         print()
-        print('Highest servo rate with >= 99 % achieved and the CPU under one core (tried '
-              f'1, {", ".join(f"{r / 1e3:g}" for r in SEARCH_HZ)} kHz):')
+        print('Highest servo rate with >= 99 % achieved and the CPU under one core (1 kHz: '
+              f'the median; tried {", ".join(f"{r / 1e3:g}" for r in SEARCH_HZ)} kHz once):')
         for layout, r in best.items():
             print(f'  {layout}: ' + (f'{r:g} Hz' if r else 'none of the tried rates'))
+        for m in search:
+            if 'layout' in m:
+                print(f'  {loopmon.SHORT[m["layout"]]} at {m["rate_hz"]:g} Hz: '
+                      f'{100 * m["servo_rate_hz"] / m["rate_hz"]:.1f} % achieved, CPU '
+                      f'{m["cpu_loop_pct"]:.0f} %')  # fmt: skip
     elapsed = time.perf_counter() - t_start
     report['elapsed_s'] = elapsed
     print(f'\n{elapsed:.0f} s. {machine_line()} (at the end)')
@@ -203,20 +231,27 @@ def main(argv=None) -> int:
     return 0
 
 
-def goal_lines(runs: list[dict]) -> list[str]:
+def goal_lines(samples: dict[str, list[dict]]) -> list[str]:
+    """The issue's goals against the median of each layout's runs, and in how many runs each
+    was met."""
     out = []
-    for m in runs:
-        goal = GOALS.get(m['layout'])
-        if goal is None:
+    for layout, goal in GOALS.items():
+        rs = samples.get(loopmon.SHORT[layout])
+        if not rs:
             continue
+        m = loopmon.median_run(rs)
         cpu, hz, ratio, lat = goal
-        checks = [(f'CPU {m["cpu_loop_pct"]:.0f} % <= {cpu:g}', m['cpu_loop_pct'] <= cpu),
-                  (f'servo {m["servo_rate_hz"]:.1f} Hz >= {hz:g}', m['servo_rate_hz'] >= hz),
-                  (f'RMS x{m["rms_ratio"]:.2f} <= {ratio:g}', m['rms_ratio'] <= ratio),
-                  (f'latency p50 {m["latency_p50_us"]:.0f} us <= {lat:g}',
-                   m['latency_p50_us'] <= lat)]  # fmt: skip
-        out.append(f'goal, {loopmon.SHORT[m["layout"]]}: '
-                   + ', '.join(f'{text} {"MET" if ok else "NOT MET"}' for text, ok in checks))
+        checks = [(f'CPU {m["cpu_loop_pct"]:.0f} % <= {cpu:g}', 'cpu_loop_pct', cpu, -1),
+                  (f'servo {m["servo_rate_hz"]:.1f} Hz >= {hz:g}', 'servo_rate_hz', hz, 1),
+                  (f'RMS x{m["rms_ratio"]:.2f} <= {ratio:g}', 'rms_ratio', ratio, -1),
+                  (f'latency p50 {m["latency_p50_us"]:.0f} us <= {lat:g}', 'latency_p50_us',
+                   lat, -1)]  # fmt: skip
+        parts = []
+        for text, key, bound, sign in checks:
+            n = sum(1 for r in rs if sign * (r[key] - bound) >= 0)
+            ok = sign * (m[key] - bound) >= 0
+            parts.append(f'{text} {"MET" if ok else "NOT MET"} ({n}/{len(rs)} runs)')
+        out.append(f'goal, {loopmon.SHORT[layout]} (median): ' + ', '.join(parts))
     return out
 
 

@@ -553,6 +553,20 @@ def sustains(m: dict) -> bool:
     return m['servo_rate_hz'] >= 0.99 * m['rate_hz'] and m['cpu_loop_pct'] < 100.0
 
 
+def median_run(runs: list[dict]) -> dict:
+    """One run-like dict of the median of every number over ``runs`` (CPU per process too);
+    the rest from the first run."""
+    out = dict(runs[0])
+    for key, v in runs[0].items():
+        if isinstance(v, (int, float)) and not isinstance(v, bool):
+            xs = [r[key] for r in runs if isinstance(r.get(key), (int, float))]
+            out[key] = float(np.median(xs)) if xs else v
+    out['cpu_pct'] = {name: float(np.median([r['cpu_pct'][name] or 0.0 for r in runs]))
+                      for name in runs[0]['cpu_pct']}  # fmt: skip
+    out['runs'] = len(runs)
+    return out
+
+
 def layout_table(runs: list[dict], labels=None) -> tuple[list[str], list[list[str]]]:
     headers = ['layout', 'CPU %', 'per process %', 'floor %', 'CPU / floor', 'servo Hz',
                'commands Hz', 'missed', 'period p99 us', 'exec p99 us', 'lat p50/p99 us',

@@ -28,9 +28,9 @@ period), also on Ctrl-C, SIGTERM or a failure.
 Everything printed and drawn is computed from the recording (one source of truth for what
 happened): per joint, over each move and the second after it, max and RMS tracking error
 e = q_ref - q [deg] (``~/error``), peak |commanded torque| as a fraction of Table 7's
-maximum and the number of commands at D/A code -2048 or 2047 (``effort_commands``); then,
-over the whole run from the first goal, the servo rate (its own statistics on
-``/diagnostics``, and the ``effort_commands`` per second the recorder received), the
+maximum and the number of commands at D/A code -2048 or 2047 (``~/error``'s effort: every
+fourth command); then, over the whole run from the first goal, the servo rate (its own
+statistics on ``/diagnostics``, and the commands per second arm_sim received), the
 configuration-terms and ``joint_states`` rates, the latency from a state to its command at
 the arm, the CPU share of each process and the warnings the nodes logged. The figure shows,
 per joint, reference vs actual position, tracking error and commanded torque (3 x 6
@@ -97,9 +97,11 @@ HOLD_AFTER_S = 0.5  # recorded after the last goal settled [s]
 SETTLE_WINDOW_S = 1.0  # statistics: each move's duration and this long after it [s]
 STARTUP_TIMEOUT_S = 45.0
 STOP_GRACE_S = 8.0  # SIGINT -> SIGKILL
-RECORDED = ('joint_states', 'effort_commands', 'dynamics_terms', 'joint_trajectory',
-            'target_pose', '/servo_node/reference', '/servo_node/error', 'robot_description',
-            DIAGNOSTICS)
+# Everything at most at the configuration rate (250 Hz): the recorder shares the machine
+# with the loop it records (1 kHz streams would cost the loop and the recorder ~20 % of a
+# core: bench/bench_recorder.py); the servo's own statistics come from /diagnostics.
+RECORDED = ('joint_states/decimated', 'dynamics_terms', 'joint_trajectory', 'target_pose',
+            '/servo_node/reference', '/servo_node/error', 'robot_description', DIAGNOSTICS)
 CARTESIAN = 'cartesian'  # --mode: the wrist centre traces a rectangle (operational space)
 
 
@@ -274,18 +276,22 @@ def diagnostics_series(messages, log_times) -> dict[str, dict[str, np.ndarray]]:
 
 def recording_arrays(path: Path) -> dict:
     """The streams the statistics and figures use, from the MCAP file ``path``:
-    'state', 'ref', 'err' (JointState arrays of :func:`recording.load_run`), 'cmd' and
-    'terms' (Float64MultiArray: 'log_time', 'data'), 'diag' (:func:`diagnostics_series`)."""
+    'state' (joint_states/decimated), 'ref', 'err' (JointState arrays of
+    :func:`recording.load_run`), 'cmd' (the commanded torque: 'log_time' = ~/error's stamps,
+    'data' its effort), 'terms' (Float64MultiArray: 'log_time', 'data'), 'diag'
+    (:func:`diagnostics_series`)."""
     from .recording import load_run, read_recording
 
     run = load_run(path)
     empty_js = {'stamp': np.empty(0), 'log_time': np.empty(0),
                 **{k: np.empty((0, 6)) for k in ('position', 'velocity', 'effort')}}
     empty_arr = {'log_time': np.empty(0), 'data': np.empty((0, 6))}
-    rec = {'state': run.get('/joint_states', empty_js),
-           'ref': run.get('/servo_node/reference', empty_js),
-           'err': run.get('/servo_node/error', empty_js),
-           'cmd': run.get('/effort_commands', empty_arr),
+    err = run.get('/servo_node/error', empty_js)
+    rec = {'state': run.get('/joint_states/decimated', run.get('/joint_states', empty_js)),
+           'ref': run.get('/servo_node/reference', empty_js), 'err': err,
+           # the commanded torque: ~/error's effort (every 4th period), else effort_commands
+           'cmd': ({'log_time': err['stamp'], 'data': err['effort']} if err['stamp'].size
+                   else run.get('/effort_commands', empty_arr)),
            'terms': run.get('/dynamics_terms', empty_arr)}  # fmt: skip
     diag = read_recording(path, [DIAGNOSTICS]).get(DIAGNOSTICS)
     rec['diag'] = ({} if diag is None else
@@ -344,16 +350,17 @@ def _loop(rec: dict, loop: str, key: str, t0: float, t1: float) -> np.ndarray:
 def summarize(rec: dict, windows, t_end: float, max_torque=MAX_TORQUE) -> dict:
     """
     Statistics of a recording (:func:`recording_arrays`). Over the ``~/error`` messages
-    stamped and the ``effort_commands`` received in the union of ``windows`` [(t0, t1), ...]
+    stamped and the commands (``rec['cmd']``) in the union of ``windows`` [(t0, t1), ...]
     [s] (one per move: comparable across modes however long each took to settle), per joint
     (6,): ``e_max``, ``e_rms`` [deg], ``peak`` |command| / max_torque, ``saturated``
     (commands at D/A code -2048 or 2047). From the first window's start to ``t_end`` [s]:
     ``servo_hz`` (the servo's periods per second, its /diagnostics), ``cmd_hz`` and
-    ``cmd_n`` (effort_commands received per second by the recorder, and how many),
+    ``cmd_n`` (command samples per second in the recording, and how many), ``arm_cmd_hz``
+    (the commands arm_sim received per second, its /diagnostics),
     ``servo_missed`` and ``servo_p99_ms`` (its periods over 1.5 x nominal, and the median of
-    its per-second p99 period), ``state_hz`` (joint_states, by stamp: the arm's publish
-    times), ``dyn_hz`` (dynamics_terms received per second) and ``latency_ms`` (the arm's
-    median per-second p50 from a state to its command).
+    its per-second p99 period), ``state_hz`` and ``state_p99_ms`` (the arm's ticks, from its
+    /diagnostics), ``dyn_hz`` (dynamics_terms received per second) and ``latency_ms`` (the
+    arm's median per-second p50 from a state to its command).
     """
     err, cmd = rec['err'], rec['cmd']
     sel = _in(err['stamp'], windows)
@@ -384,11 +391,15 @@ def summarize(rec: dict, windows, t_end: float, max_torque=MAX_TORQUE) -> dict:
     s['servo_missed'] = int(_loop(rec, 'servo_node', 'missed', t_begin, t_end).sum())
     p99 = _loop(rec, 'servo_node', 'period_p99_us', t_begin, t_end)
     s['servo_p99_ms'] = float(np.median(p99)) * 1e-3 if p99.size else float('nan')
+    got = _loop(rec, 'arm_sim', 'commands_hz', t_begin, t_end)
+    s['arm_cmd_hz'] = float(got.mean()) if got.size else float('nan')
     lat = _loop(rec, 'arm_sim', 'latency_p50_us', t_begin, t_end)
     s['latency_ms'] = float(np.median(lat)) * 1e-3 if lat.size else float('nan')
-    st = rec['state']
-    hz, dt = _rate(st['stamp'][(st['stamp'] >= t_begin) & (st['stamp'] <= t_end)])
-    s.update(state_hz=hz, state_p99_ms=1e3 * np.percentile(dt, 99) if dt.size else np.nan)
+    ticks = _loop(rec, 'arm_sim', 'periods', t_begin, t_end)
+    spans = _loop(rec, 'arm_sim', 'window_s', t_begin, t_end)
+    p99 = _loop(rec, 'arm_sim', 'period_p99_us', t_begin, t_end)
+    s.update(state_hz=float(ticks.sum() / spans.sum()) if spans.size else float('nan'),
+             state_p99_ms=float(np.median(p99)) * 1e-3 if p99.size else float('nan'))
     tr = rec['terms']
     s['dyn_hz'], _ = _rate(tr['log_time'][(tr['log_time'] >= t_begin)
                                           & (tr['log_time'] <= t_end)])  # fmt: skip
@@ -407,10 +418,10 @@ def format_table(mode: str, s: dict, title: str = '') -> str:
                      f'{s["peak"][j]:14.3f} {int(s["saturated"][j]):8d}')  # fmt: skip
     lines.append(f'servo rate     {s["servo_hz"]:7.1f} Hz  (its /diagnostics over '
                  f'{s["duration"]:.1f} s: {s["servo_missed"]} periods missed, p99 period '
-                 f'{s["servo_p99_ms"]:.2f} ms; effort_commands recorded: {s["cmd_hz"]:.1f} Hz, '
-                 f'{s["cmd_n"]} messages)')  # fmt: skip
+                 f'{s["servo_p99_ms"]:.2f} ms; arm_sim received {s["arm_cmd_hz"]:.1f} '
+                 'commands/s)')  # fmt: skip
     lines.append(f'dynamics rate  {s["dyn_hz"]:7.1f} Hz  (dynamics_terms)')
-    lines.append(f'arm_sim rate   {s["state_hz"]:7.1f} Hz  (joint_states stamps; period p99 '
+    lines.append(f'arm_sim rate   {s["state_hz"]:7.1f} Hz  (its ticks, /diagnostics; period p99 '
                  f'{s["state_p99_ms"]:.2f} ms; state -> command at the arm, p50 '
                  f'{1e3 * s["latency_ms"]:.0f} us)')  # fmt: skip
     return '\n'.join(lines)
@@ -625,12 +636,12 @@ def run_mode(mode: str, goals, progress: Progress, mcap: Path, layout: str = 'co
         def up() -> bool:
             n = {s.topic: s.received for s in rec.stats()}
             infos = rec.node.get_subscriptions_info_by_topic('/joint_trajectory')
-            return (n.get('/joint_states', 0) > 50 and n.get('/servo_node/error', 0) > 10
+            return (n.get('/joint_states/decimated', 0) > 20 and n.get('/servo_node/error', 0) > 10
                     and n.get('/dynamics_terms', 0) > 5
                     and any(i.node_name == 'servo_node' for i in infos))  # fmt: skip
 
         _wait_until(up, STARTUP_TIMEOUT_S, procs, rec, 'the nodes did not come up')
-        progress.done(f'up: joint_states, dynamics_terms and ~/error recorded, servo '
+        progress.done(f'up: joint states, dynamics_terms and ~/error recorded, servo '
                       f'subscribed to joint_trajectory, after {time.monotonic() - t_start:.1f} '
                       's')  # fmt: skip
         for k, (what, args, timeout) in enumerate(goals, start=1):

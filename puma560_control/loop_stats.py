@@ -43,9 +43,14 @@ class Series:
 
 
 def _stats(x: np.ndarray) -> tuple[float, float, float, float]:
-    if x.size == 0:
+    """mean, p50, p99, max; percentiles by nearest rank on one sort (10 us for 1000 samples,
+    where np.percentile takes 50 us a call: this runs between two periods of the loop)."""
+    n = x.size
+    if n == 0:
         return math.nan, math.nan, math.nan, math.nan
-    return float(x.mean()), float(np.percentile(x, 50)), float(np.percentile(x, 99)), float(x.max())
+    x.sort()
+    return (float(x.mean()), float(x[(n - 1) // 2]), float(x[min(n - 1, math.ceil(0.99 * n) - 1)]),
+            float(x[-1]))  # fmt: skip
 
 
 class LoopStats:

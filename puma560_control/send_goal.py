@@ -118,6 +118,22 @@ def parse_args(argv):
     return args, ros_args
 
 
+_EXECUTORS: dict = {}
+
+
+def _spin(node, timeout_sec: float = 0.05) -> None:
+    """One event of ``node``, on an EventsExecutor of its own (about four times cheaper per
+    spin than rclpy's global SingleThreadedExecutor: this CLI shares the machine with the
+    loop it commands)."""
+    ex = _EXECUTORS.get(node)
+    if ex is None:
+        from rclpy.experimental import EventsExecutor
+
+        ex = _EXECUTORS[node] = EventsExecutor(context=node.context)
+        ex.add_node(node)
+    ex.spin_once(timeout_sec=timeout_sec)
+
+
 def main(argv=None) -> int:
     args, ros_args = parse_args(sys.argv[1:] if argv is None else argv)
     rclpy.init(args=['send_goal', *ros_args])
@@ -145,7 +161,7 @@ def main(argv=None) -> int:
                 log.error(f'timed out waiting for {args.servo} to subscribe and run its '
                           'loop (are arm_sim and servo_node running?)')
                 return 1
-            rclpy.spin_once(node, timeout_sec=0.05)
+            _spin(node)
         node.destroy_subscription(error_sub)
         if args.pose is not None:
             return _send_pose(node, pose_pub, args, state, deadline)
@@ -160,7 +176,7 @@ def main(argv=None) -> int:
         tol = np.deg2rad(args.tolerance_deg)
         speed = np.deg2rad(args.settle_speed_deg)
         while time.monotonic() < deadline:
-            rclpy.spin_once(node, timeout_sec=0.05)
+            _spin(node)
             if time.monotonic() - t_sent < args.times[-1] or not state.valid:
                 continue
             err = goal - state.q
@@ -174,6 +190,9 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         return 130
     finally:
+        ex = _EXECUTORS.pop(node, None)
+        if ex is not None:
+            ex.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
 
@@ -217,7 +236,7 @@ def _send_pose(node: Node, pub, args, state: JointStateInput, deadline: float) -
     tol_p, tol_o = 1e-3 * args.tolerance_mm, np.deg2rad(args.tolerance_deg)
     speed = np.deg2rad(args.settle_speed_deg)
     while time.monotonic() < deadline:
-        rclpy.spin_once(node, timeout_sec=0.05)
+        _spin(node)
         rejected = [v for v in verdicts if v.startswith('target_pose rejected')]
         if rejected:
             print(rejected[0])

@@ -75,7 +75,7 @@ def test_quick_demo_prints_the_table_and_draws(tmp_path):
     assert 'all exited 0' in r.stderr
     # the recording the numbers come from: complete, every message decodable
     rec = read_recording(tmp_path / 'd.mcap')
-    for topic in ('/joint_states', '/effort_commands', '/dynamics_terms', '/servo_node/error',
+    for topic in ('/joint_states/decimated', '/dynamics_terms', '/servo_node/error',
                   '/servo_node/reference', '/joint_trajectory', '/robot_description',
                   '/diagnostics'):  # fmt: skip
         assert rec[topic].messages, topic
@@ -102,7 +102,9 @@ def synthetic_recording(n=1001, rate=1000.0, t_start=100.0):
     diag = {'servo_node': {'log_time': seconds, 'periods': np.full(2, 1000.0),
                            'window_s': np.ones(2), 'missed': np.full(2, 3.0),
                            'period_p99_us': np.full(2, 1200.0)},
-            'arm_sim': {'log_time': seconds, 'latency_p50_us': np.full(2, 100.0)}}
+            'arm_sim': {'log_time': seconds, 'latency_p50_us': np.full(2, 100.0),
+                        'commands_hz': np.full(2, 990.0), 'periods': np.full(2, 995.0),
+                        'window_s': np.ones(2), 'period_p99_us': np.full(2, 1100.0)}}
     return {'err': stream, 'ref': stream, 'state': state, 'cmd': {'log_time': t,
             'data': cmd}, 'terms': terms, 'diag': diag}  # fmt: skip
 
@@ -119,6 +121,8 @@ def test_summarize_on_a_synthetic_recording():
     assert s['cmd_hz'] == pytest.approx(1000.0, rel=1e-6)  # effort_commands received
     assert s['servo_hz'] == pytest.approx(1000.0, rel=1e-12)  # the servo's own statistics
     assert s['servo_missed'] == 3 and s['servo_p99_ms'] == pytest.approx(1.2)
+    assert s['arm_cmd_hz'] == pytest.approx(990.0)
+    assert s['state_hz'] == pytest.approx(995.0) and s['state_p99_ms'] == pytest.approx(1.1)
     assert s['dyn_hz'] == pytest.approx(250.0, rel=1e-6)
     assert s['latency_ms'] == pytest.approx(0.1)
     table = format_table('computed_torque', s)

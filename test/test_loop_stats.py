@@ -1,0 +1,48 @@
+"""puma560_control.loop_stats: the statistics every loop publishes on /diagnostics."""
+
+import math
+
+import numpy as np
+import pytest
+
+from puma560_control.contract import loop_status
+from puma560_control.loop_stats import LoopStats
+
+
+def test_periods_execution_times_and_missed():
+    """1000 ticks 1 ms apart with 10 late ones (2 ms): the periods' statistics, the missed
+    count (> 1.5 x nominal), the rate over the window, the execution times."""
+    stats = LoopStats(0.001, extras=('latency',))
+    t, starts = 0.0, []
+    for k in range(1000):
+        t += 0.002 if k % 100 == 50 else 0.001
+        starts.append(t)
+        stats.tick(t, t + 1e-4 * (1 + k % 4))  # exec 100..400 us
+        stats.extra('latency', 5e-5)
+    s = stats.summary(t + 0.001)
+    periods = np.diff(starts)
+    assert s['periods'] == 1000 and s['missed'] == 10 == s['missed_total']
+    assert s['period_mean_s'] == pytest.approx(periods.mean(), rel=1e-12)
+    assert s['period_max_s'] == pytest.approx(0.002) and s['period_p50_s'] == pytest.approx(0.001)
+    # nearest rank: 10 of 999 periods are long, so the 99th percentile is one of them
+    assert s['period_p99_s'] == pytest.approx(0.002)
+    assert s['exec_max_s'] == pytest.approx(4e-4) and s['exec_mean_s'] == pytest.approx(2.5e-4)
+    assert s['latency_p50_s'] == pytest.approx(5e-5)
+    assert s['rate_hz'] == pytest.approx(1000 / (t + 0.001 - starts[0]), rel=1e-12)
+    # the next window starts afresh
+    s2 = stats.summary(t + 0.002)
+    assert s2['periods'] == 0 and math.isnan(s2['period_p99_s']) and s2['missed_total'] == 10
+
+
+def test_capacity_counts_and_status_levels():
+    stats = LoopStats(0.001, capacity=10)
+    for k in range(20):
+        stats.tick(k * 0.001, k * 0.001)
+    s = stats.summary(0.02)
+    assert s['periods'] == 10  # kept; the rest counted as dropped, not stored
+    st = loop_status('servo_node: loop', s, 1000.0)
+    assert st.name == 'servo_node: loop' and int.from_bytes(st.level, 'little') == 1  # WARN
+    values = {kv.key: kv.value for kv in st.values}
+    assert values['period_p99_us'] == '1000' and values['nominal_hz'] == '1000'
+    idle = loop_status('x', LoopStats(0.001).summary(1.0), 1000.0)
+    assert idle.message.startswith('idle') and int.from_bytes(idle.level, 'little') == 0
