@@ -25,6 +25,11 @@ runs and the servo subscribes to ``joint_trajectory``, then moves the arm with
 its return to 0 in 2 s. The nodes are then stopped with SIGINT (SIGKILL after a grace
 period), also on Ctrl-C, SIGTERM or a failure.
 
+On a machine with two CPUs or more the process holding the loop runs on the last CPU and
+everything else (the configuration node, send_goal, the recorder) on the others
+(:func:`cpu_plan`; ``--no-pin`` to leave it to the scheduler): a send_goal starting up takes
+half a second of a core, and on two cores that cost the loop 1-4 % of its periods.
+
 Everything printed and drawn is computed from the recording (one source of truth for what
 happened): per joint, over each move and the second after it, max and RMS tracking error
 e = q_ref - q [deg] (``~/error``), peak |commanded torque| as a fraction of Table 7's
@@ -172,7 +177,9 @@ import ctypes, os, signal, sys
 ctypes.CDLL(None).prctl(1, int(signal.SIGTERM))  # PR_SET_PDEATHSIG
 if os.getppid() != int(sys.argv[1]):
     sys.exit(1)
-os.execv(sys.argv[2], sys.argv[2:])
+if sys.argv[2]:  # CPUs for the whole program (its threads inherit them)
+    os.sched_setaffinity(0, [int(c) for c in sys.argv[2].split(',')])
+os.execv(sys.argv[3], sys.argv[3:])
 """
 
 
@@ -185,7 +192,9 @@ class Processes:
         self.procs: dict[str, subprocess.Popen] = {}
         self._files = []
 
-    def start(self, name: str, args: list[str], log_name: str | None = None):
+    def start(self, name: str, args: list[str], log_name: str | None = None,
+              cpus: list[int] | None = None):  # fmt: skip
+        """Start a console script of this venv; ``cpus``: the CPUs it may run on."""
         exe = BIN / name
         if not exe.exists():
             raise DemoError(f'{exe} is missing: is the package installed in this venv?')
@@ -193,7 +202,8 @@ class Processes:
         self._files.append(log)
         cmd = [str(exe), *args]
         if sys.platform.startswith('linux'):
-            cmd = [sys.executable, '-S', '-c', _EXEC_WITH_PDEATHSIG, str(os.getpid()), *cmd]
+            pin = ','.join(str(c) for c in cpus) if cpus else ''
+            cmd = [sys.executable, '-S', '-c', _EXEC_WITH_PDEATHSIG, str(os.getpid()), pin, *cmd]
         p = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT,
                              stdin=subprocess.DEVNULL, env=self.env)  # fmt: skip
         self.procs[log_name or name] = p
@@ -595,8 +605,22 @@ def rectangle_goals():
     return goals, rect
 
 
-def run_mode(mode: str, goals, progress: Progress, mcap: Path, layout: str = 'container'
-             ) -> dict:  # fmt: skip
+def cpu_plan(pin: bool) -> dict[str, list[int] | None]:
+    """With ``pin`` and at least two usable CPUs: the process holding the arm's loop on the
+    last one, everything else (the configuration node, send_goal, this process and its
+    recorder) on the others, so that a send_goal starting up (half a second of a core) does
+    not take the loop's core. Otherwise no pinning."""
+    try:
+        usable = sorted(os.sched_getaffinity(0))
+    except AttributeError:
+        usable = []
+    if not pin or len(usable) < 2:
+        return {'loop': None, 'rest': None}
+    return {'loop': usable[-1:], 'rest': usable[:-1]}
+
+
+def run_mode(mode: str, goals, progress: Progress, mcap: Path, layout: str = 'container',
+             pin: bool = True) -> dict:  # fmt: skip
     """Start the nodes, record, send the goals (:func:`goal_args`: one send_goal each,
     waiting until it settles), stop everything; what happened."""
     import rclpy
@@ -615,12 +639,17 @@ def run_mode(mode: str, goals, progress: Progress, mcap: Path, layout: str = 'co
     os.environ.pop('ROS_STATIC_PEERS', None)
     log_dir = Path(tempfile.mkdtemp(prefix=f'puma560_demo_{mode}_'))
     procs = Processes(env, log_dir)
+    cpus = cpu_plan(pin)
+    if cpus['rest'] is not None:  # this process too: the recorder's threads inherit it
+        os.sched_setaffinity(0, cpus['rest'])
+    result_cpus = cpus
     context = rec = None
     ok = interrupted = False
     law = 'computed_torque' if mode == CARTESIAN else mode
     ros = ['--ros-args', '--params-file', str(_config_file()), '-p', f'servo_node:mode:={law}']
     names = [name for name, _, _ in LAYOUTS[layout]]
-    result = {'domain': domain, 'settled': [], 'sent': [], 'log_dir': log_dir}
+    result = {'domain': domain, 'settled': [], 'sent': [], 'log_dir': log_dir,
+              'cpus': result_cpus}
     try:
         progress.begin(f'ROS_DOMAIN_ID={domain}, starting {LAYOUT_TEXT[layout]}')
         t_start = time.monotonic()
@@ -631,7 +660,8 @@ def run_mode(mode: str, goals, progress: Progress, mcap: Path, layout: str = 'co
                        types=types)  # goals subscribed at once: none missed
         rec.start()
         for name, exe, args in LAYOUTS[layout]:
-            procs.start(exe, [*args, *ros], log_name=name)
+            procs.start(exe, [*args, *ros], log_name=name,
+                        cpus=cpus['loop'] if 'arm_sim' in (name, *args) else cpus['rest'])
 
         def up() -> bool:
             n = {s.topic: s.received for s in rec.stats()}
@@ -648,7 +678,7 @@ def run_mode(mode: str, goals, progress: Progress, mcap: Path, layout: str = 'co
             progress.begin(f'goal {k}/{len(goals)}: send_goal {what} --wait')
             args = [*args, '--timeout', f'{timeout:g}', '--subscribers', '2']  # servo, recorder
             result['sent'].append(time.time())
-            goal = procs.start('send_goal', args, log_name=f'send_goal_{k}')
+            goal = procs.start('send_goal', args, log_name=f'send_goal_{k}', cpus=cpus['rest'])
             cpu = 0.0
             while True:
                 try:
@@ -799,6 +829,8 @@ def main(argv=None) -> int:
                     help='container: arm_sim + servo_node in one process, dynamics_node '
                     'separate (default); three: three processes')
     ap.add_argument('--quick', action='store_true', help='a smaller, shorter move')
+    ap.add_argument('--no-pin', action='store_true',
+                    help="don't pin the loop's process to a CPU of its own (cpu_plan)")
     args = ap.parse_args(argv)
     # explicitly: a process started in the background by a shell inherits SIGINT ignored
     signal.signal(signal.SIGINT, signal.default_int_handler)
@@ -818,16 +850,20 @@ def main(argv=None) -> int:
             mcap = paths[mode].with_suffix('.mcap')
             if mode == CARTESIAN:
                 goals, rect = rectangle_goals()
-                r = run_mode(mode, goals, progress, mcap, args.layout)
+                r = run_mode(mode, goals, progress, mcap, args.layout, not args.no_pin)
                 report_cartesian(r, rect, paths[mode], mcap, progress, layout)
             else:
-                r = run_mode(mode, goal_args(moves), progress, mcap, args.layout)
+                r = run_mode(mode, goal_args(moves), progress, mcap, args.layout,
+                             not args.no_pin)
                 runs[mode] = report_joint(r, mode, moves, title, paths[mode], mcap, progress,
                                           layout)  # fmt: skip
             if not all(r['settled']):
                 print('NOTE: not every goal settled within its tolerance')
             cpu = {**r['cpu'], 'send_goal': sum(r['cpu_send_goal'])}
-            print(f'layout: {layout}; CPU over {r["wall"]:.1f} s (of {os.cpu_count()} cores): '
+            pinned = (f'; the loop\'s process on CPU {r["cpus"]["loop"]}, the rest on '
+                      f'{r["cpus"]["rest"]}' if r['cpus']['loop'] else '')
+            print(f'layout: {layout}{pinned}; CPU over {r["wall"]:.1f} s (of {os.cpu_count()} '
+                  'cores): '
                   + ', '.join(f'{n} {100 * c / r["wall"]:.0f}%' for n, c in cpu.items()
                               if c is not None)
                   + ' (and this process, recording)')  # fmt: skip
