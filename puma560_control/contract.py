@@ -49,8 +49,9 @@ from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
+from .blocks import blocks_layout
 from .task_terms import BLOCKS as TASK_TERMS_BLOCKS
-from .terms_msg import BLOCKS, DynamicsTerms, check_terms, pack_terms, unpack_terms
+from .terms_msg import BLOCKS, DynamicsTerms, check_terms, pack_terms, terms_data, unpack_terms
 
 __all__ = [
     'JOINT_NAMES', 'ARM_SIM', 'DYNAMICS_NODE', 'SERVO_NODE',
@@ -63,7 +64,7 @@ __all__ = [
     'stream_qos', 'trajectory_msg', 'pose_msg', 'ns_to_time', 'time_to_ns', 'JointStateWire',
     'Float64ArrayWire', 'LabelledArrayWire', 'blocks_layout', 'loop_status',
     'Controller', 'StateListener', 'TermsListener',
-    'BLOCKS', 'DynamicsTerms', 'check_terms', 'pack_terms', 'unpack_terms',
+    'BLOCKS', 'DynamicsTerms', 'check_terms', 'pack_terms', 'terms_data', 'unpack_terms',
 ]  # fmt: skip
 
 JOINT_NAMES = tuple(f'joint_{i}' for i in range(1, 7))
@@ -237,16 +238,6 @@ class Float64ArrayWire:
     def encode(self, data) -> bytes:
         self._data[:] = data
         return bytes(self._buf)
-
-
-def blocks_layout(blocks) -> list[tuple[str, int, int]]:
-    """(label, size, stride) of labelled blocks ((label, size), ...), stride = the block's
-    offset in ``data``: the layout.dim convention of :mod:`terms_msg` and :mod:`task_terms`."""
-    out, offset = [], 0
-    for label, size in blocks:
-        out.append((label, int(size), offset))
-        offset += int(size)
-    return out
 
 
 class LabelledArrayWire:

@@ -64,6 +64,7 @@ from puma560_dynamics.tool_kinematics import ToolKinematics
 from . import task_terms as task_msg
 from .cartesian import tool_transform
 from .contract import (
+    BLOCKS,
     DIAGNOSTICS,
     DIAGNOSTICS_QOS,
     DYNAMICS_NODE,
@@ -81,8 +82,8 @@ from .contract import (
     JointStateWire,
     LabelledArrayWire,
     loop_status,
-    pack_terms,
     stream_qos,
+    terms_data,
 )
 from .kernels import read_joint_state
 from .loop_stats import LoopStats
@@ -171,6 +172,7 @@ class DynamicsNode(Node):
         self.pub = self.create_publisher(Float64MultiArray, DYNAMICS_TERMS, STREAM_PUB_QOS)
         self.task_pub = (self.create_publisher(Float64MultiArray, TASK_TERMS, STREAM_PUB_QOS)
                          if self.with_task_terms else None)  # fmt: skip
+        self._terms_wire = LabelledArrayWire(BLOCKS)  # dynamics_terms, serialized once
         self._task_wire = LabelledArrayWire(TASK_TERMS_BLOCKS)
         self.diag_pub = (self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
                          if p['diagnostics_period_s'] > 0 else None)  # fmt: skip
@@ -281,11 +283,11 @@ class DynamicsNode(Node):
         if self._listener is not None:
             self._listener(DynamicsTerms(stamp, q, A, B, C, g, task))
             if self.pub.get_subscription_count():  # observers only
-                self.pub.publish(pack_terms(A, B, C, g, q, stamp))
+                self.pub.publish(self._terms_wire.encode(terms_data(A, B, C, g, q, stamp)))
             if task is not None and self.task_pub.get_subscription_count():
                 self._publish_task(task, stamp)
         else:
-            self.pub.publish(pack_terms(A, B, C, g, q, stamp))
+            self.pub.publish(self._terms_wire.encode(terms_data(A, B, C, g, q, stamp)))
             if task is not None:
                 self._publish_task(task, stamp)
         self.published += 1

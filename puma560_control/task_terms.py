@@ -28,6 +28,8 @@ import numpy as np
 
 from puma560_dynamics.operational import TaskTerms
 
+from .blocks import blocks_layout, check_arrays, check_layout, check_symmetric_pd, split
+
 __all__ = ['BLOCKS', 'SIZE', 'layout', 'pack', 'unpack', 'check']
 
 BLOCKS = (('stamp', 1), ('q', 6), ('J', 36), ('Jbar', 36), ('Lambda', 36), ('D', 90),
@@ -39,11 +41,7 @@ _SHAPES = {'q': (6,), 'J': (6, 6), 'Jbar': (6, 6), 'Lambda': (6, 6), 'D': (6, 15
 
 def layout() -> list[tuple[str, int, int]]:
     """The blocks as (label, size, stride) with stride the offset in ``data``."""
-    out, offset = [], 0
-    for label, size in BLOCKS:
-        out.append((label, size, offset))
-        offset += size
-    return out
+    return blocks_layout(BLOCKS)
 
 
 def check(terms: TaskTerms, stamp: float) -> None:
@@ -60,25 +58,14 @@ def check(terms: TaskTerms, stamp: float) -> None:
         raise ValueError(f'stamp must be a number, got {stamp!r}') from None
     if not np.isfinite(stamp):
         raise ValueError('stamp must be finite')
-    for name, shape in _SHAPES.items():
-        x = np.asarray(getattr(terms, name), dtype=float)
-        if x.shape != shape:
-            raise ValueError(f'{name} must have shape {shape}, got {x.shape}')
-        if not np.isfinite(x).all():
-            raise ValueError(f'{name} contains NaN or infinite values')
+    check_arrays((name, np.asarray(getattr(terms, name), dtype=float), shape)
+                 for name, shape in _SHAPES.items())  # fmt: skip
     d = float(terms.damping)
     if not np.isfinite(d) or d < 0.0:
         raise ValueError(f'damping must be finite and >= 0, got {d}')
     if np.any(np.asarray(terms.measures) < 0.0):
         raise ValueError(f'measures must be >= 0, got {np.asarray(terms.measures).tolist()}')
-    L = np.asarray(terms.Lambda, dtype=float)
-    scale = max(1.0, float(np.abs(L).max()))
-    if np.abs(L - L.T).max() > 1e-9 * scale:
-        raise ValueError('Lambda is not symmetric')
-    try:
-        np.linalg.cholesky(L)
-    except np.linalg.LinAlgError:
-        raise ValueError('Lambda is not positive definite') from None
+    check_symmetric_pd('Lambda', np.asarray(terms.Lambda, dtype=float))
     if d == 0.0:
         err = np.abs(np.asarray(terms.J) @ np.asarray(terms.Jbar) - np.eye(6)).max()
         if err > 1e-6:
@@ -106,16 +93,14 @@ def unpack(data, dims=None, data_offset: int = 0) -> tuple[TaskTerms, float]:
             got = [(str(lb), int(sz), int(st)) for lb, sz, st in dims]
         except (TypeError, ValueError):
             raise ValueError('dims must be a sequence of (label, size, stride)') from None
-        if got != expected or data_offset != 0:
-            raise ValueError(f'unexpected layout {got} (data_offset {data_offset}); expected '
-                             f'{expected}')  # fmt: skip
+        check_layout(got, data_offset, expected)
     try:
         a = np.asarray(data, dtype=np.float64)
     except (TypeError, ValueError) as exc:
         raise ValueError(f'data must be numbers: {exc}') from None
     if a.shape != (SIZE,):
         raise ValueError(f'expected {SIZE} values, got shape {a.shape}')
-    parts = {label: a[stride:stride + size] for label, size, stride in expected}
+    parts = split(a, expected)
     terms = TaskTerms(
         q=parts['q'].copy(),
         J=parts['J'].reshape(6, 6).copy(),

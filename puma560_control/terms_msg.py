@@ -24,10 +24,13 @@ from dataclasses import dataclass
 import numpy as np
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-__all__ = ['BLOCKS', 'DynamicsTerms', 'pack_terms', 'unpack_terms', 'check_terms']
+from .blocks import blocks_layout, check_arrays, check_layout, check_symmetric_pd, split
+
+__all__ = ['BLOCKS', 'DynamicsTerms', 'pack_terms', 'terms_data', 'unpack_terms', 'check_terms']
 
 BLOCKS = (('stamp', 1), ('q', 6), ('A', 36), ('B', 90), ('C', 36), ('g', 6))
 _SIZE = sum(n for _, n in BLOCKS)
+_LAYOUT = blocks_layout(BLOCKS)
 
 
 @dataclass(frozen=True)
@@ -49,53 +52,38 @@ class DynamicsTerms:
 def check_terms(A, B, C, g, q, stamp) -> None:
     """Raise ValueError unless the terms are finite, well shaped and A is symmetric PD."""
     A, B, C, g, q = (np.asarray(x, dtype=float) for x in (A, B, C, g, q))
-    for name, x, shape in (('A', A, (6, 6)), ('B', B, (6, 15)), ('C', C, (6, 6)),
-                           ('g', g, (6,)), ('q', q, (6,))):  # fmt: skip
-        if x.shape != shape:
-            raise ValueError(f'{name} must have shape {shape}, got {x.shape}')
-        if not np.all(np.isfinite(x)):
-            raise ValueError(f'{name} contains NaN or infinite values')
+    check_arrays((('A', A, (6, 6)), ('B', B, (6, 15)), ('C', C, (6, 6)), ('g', g, (6,)),
+                  ('q', q, (6,))))  # fmt: skip
     if not np.isfinite(stamp):
         raise ValueError('stamp must be finite')
-    scale = max(1.0, float(np.abs(A).max()))
-    if np.abs(A - A.T).max() > 1e-9 * scale:
-        raise ValueError('A is not symmetric')
-    try:
-        np.linalg.cholesky(A)
-    except np.linalg.LinAlgError:
-        raise ValueError('A is not positive definite') from None
+    check_symmetric_pd('A', A)
+
+
+def terms_data(A, B, C, g, q, stamp: float) -> np.ndarray:
+    """The message's ``data`` (the layout's order) for terms computed at configuration q
+    [rad] measured at ``stamp`` [s]."""
+    return np.concatenate([[float(stamp)], np.ravel(q), np.ravel(A), np.ravel(B), np.ravel(C),
+                           np.ravel(g)])  # fmt: skip
 
 
 def pack_terms(A, B, C, g, q, stamp: float) -> Float64MultiArray:
     """The message for terms computed at configuration q [rad] measured at ``stamp`` [s]."""
     msg = Float64MultiArray()
-    offset = 0
-    for label, size in BLOCKS:
-        msg.layout.dim.append(MultiArrayDimension(label=label, size=size, stride=offset))
-        offset += size
+    msg.layout.dim = [MultiArrayDimension(label=label, size=size, stride=stride)
+                      for label, size, stride in _LAYOUT]  # fmt: skip
     msg.layout.data_offset = 0
-    data = np.concatenate([[float(stamp)], np.ravel(q), np.ravel(A), np.ravel(B), np.ravel(C),
-                           np.ravel(g)])  # fmt: skip
-    msg.data = data.tolist()
+    msg.data = terms_data(A, B, C, g, q, stamp).tolist()
     return msg
 
 
 def unpack_terms(msg: Float64MultiArray) -> DynamicsTerms:
     """Parse and check a ``dynamics_terms`` message; ValueError with the reason if bad."""
-    dims = [(d.label, d.size, d.stride) for d in msg.layout.dim]
-    expected, offset = [], 0
-    for label, size in BLOCKS:
-        expected.append((label, size, offset))
-        offset += size
-    if dims != expected or msg.layout.data_offset != 0:
-        raise ValueError(f'unexpected layout {dims} (data_offset {msg.layout.data_offset}); '
-                         f'expected {expected}')  # fmt: skip
+    check_layout([(d.label, d.size, d.stride) for d in msg.layout.dim], msg.layout.data_offset,
+                 _LAYOUT)  # fmt: skip
     data = np.asarray(msg.data, dtype=float)
     if data.shape != (_SIZE,):
         raise ValueError(f'expected {_SIZE} values, got {data.shape[0]}')
-    parts = {}
-    for label, size, stride in expected:
-        parts[label] = data[stride:stride + size]
+    parts = split(data, _LAYOUT)
     t = DynamicsTerms(
         stamp=float(parts['stamp'][0]),
         q=parts['q'].copy(),

@@ -88,6 +88,27 @@ def test_terms_message_round_trip():
         np.testing.assert_array_equal(got, want)
 
 
+def test_terms_wire_is_the_message_pack_terms_builds():
+    """dynamics_node publishes dynamics_terms serialized once (LabelledArrayWire) with
+    terms_data: the same message as pack_terms, so unpack_terms reads it unchanged."""
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    from puma560_control.contract import BLOCKS, LabelledArrayWire, terms_data
+
+    m = ExplicitModel()
+    q = np.array([0.1, -0.4, 0.7, 0.2, -0.3, 0.5])
+    A, B, C, g = m.terms(q)
+    raw = LabelledArrayWire(BLOCKS).encode(terms_data(A, B, C, g, q, 12.345))
+    got = deserialize_message(raw, Float64MultiArray)
+    want = deserialize_message(serialize_message(pack_terms(A, B, C, g, q, 12.345)),
+                               Float64MultiArray)  # fmt: skip
+    assert got.layout == want.layout
+    np.testing.assert_array_equal(got.data, want.data)
+    t = unpack_terms(got)
+    for a, b in ((t.A, A), (t.B, B), (t.C, C), (t.g, g), (t.q, q)):
+        np.testing.assert_array_equal(a, b)
+
+
 def _corrupt(change):
     m = ExplicitModel()
     q = np.zeros(6)
