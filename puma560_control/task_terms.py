@@ -24,11 +24,14 @@ configuration (B, C, g), which it already receives.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
-from puma560_dynamics.operational import TaskTerms
-
 from .blocks import blocks_layout, check_arrays, check_layout, check_symmetric_pd, split
+
+if TYPE_CHECKING:
+    from puma560_dynamics.operational import TaskTerms
 
 __all__ = ['BLOCKS', 'SIZE', 'layout', 'pack', 'unpack', 'check']
 
@@ -37,6 +40,15 @@ BLOCKS = (('stamp', 1), ('q', 6), ('J', 36), ('Jbar', 36), ('Lambda', 36), ('D',
 SIZE = sum(n for _, n in BLOCKS)
 _SHAPES = {'q': (6,), 'J': (6, 6), 'Jbar': (6, 6), 'Lambda': (6, 6), 'D': (6, 15),
            'E': (6, 6), 'measures': (3,)}  # fmt: skip
+
+
+def _task_terms_type():
+    """TaskTerms, imported when first needed: the contract imports this module for BLOCKS,
+    and importing puma560_dynamics (numba, the models) would add ~0.6 s to every command-line
+    tool that imports the contract (send_goal, record)."""
+    from puma560_dynamics.operational import TaskTerms
+
+    return TaskTerms
 
 
 def layout() -> list[tuple[str, int, int]]:
@@ -50,7 +62,7 @@ def check(terms: TaskTerms, stamp: float) -> None:
     definite, the measures and the damping are >= 0, and (when damping = 0) J Jbar = I to
     1e-6: what the servo applies before trusting a message.
     """
-    if not isinstance(terms, TaskTerms):
+    if not isinstance(terms, _task_terms_type()):
         raise ValueError(f'terms must be a TaskTerms, got {type(terms).__name__}')
     try:
         stamp = float(stamp)
@@ -101,7 +113,7 @@ def unpack(data, dims=None, data_offset: int = 0) -> tuple[TaskTerms, float]:
     if a.shape != (SIZE,):
         raise ValueError(f'expected {SIZE} values, got shape {a.shape}')
     parts = split(a, expected)
-    terms = TaskTerms(
+    terms = _task_terms_type()(
         q=parts['q'].copy(),
         J=parts['J'].reshape(6, 6).copy(),
         Jbar=parts['Jbar'].reshape(6, 6).copy(),

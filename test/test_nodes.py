@@ -3,6 +3,8 @@ Node-level tests (rclpy, private Context, parameter_overrides): the shipped conf
 parameter validation, the dynamics_terms message, and what the nodes publish.
 """
 
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -107,6 +109,18 @@ def test_terms_wire_is_the_message_pack_terms_builds():
     t = unpack_terms(got)
     for a, b in ((t.A, A), (t.B, B), (t.C, C), (t.g, g), (t.q, q)):
         np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize('module', ['send_goal', 'record', 'contract'])
+def test_command_line_tools_do_not_import_the_models(module):
+    """The contract and the tools on it stay light: no numba, no puma560_dynamics at import
+    (the models cost ~0.6 s to import; send_goal needs them only for --pose)."""
+    code = (f'import sys, puma560_control.{module}; '
+            "print(sorted(m for m in ('numba', 'puma560_dynamics') if m in sys.modules))")
+    r = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                       timeout=60, cwd=Path(__file__).resolve().parents[1])  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == '[]', r.stdout
 
 
 def _corrupt(change):
