@@ -36,6 +36,20 @@ def joint_array(x, name: str) -> tuple[np.ndarray, bool]:
     return a, batched
 
 
+def finite_array(x, name: str, shape: tuple[int, ...]) -> np.ndarray:
+    """x as a float64 array of exactly ``shape`` with finite values; ValueError naming
+    ``name`` and the reason otherwise."""
+    try:
+        a = np.asarray(x, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f'{name} must be numeric: {exc}') from None
+    if a.shape != shape:
+        raise ValueError(f'{name} must have shape {shape}, got {a.shape}')
+    if not np.isfinite(a).all():
+        raise ValueError(f'{name} contains NaN or infinite values')
+    return a
+
+
 def joint_arrays(**arrays) -> tuple[list[np.ndarray], bool]:
     """Validate several joint arrays that must share one shape."""
     out = []

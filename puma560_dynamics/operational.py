@@ -68,6 +68,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from ._inputs import finite_array
 from ._jit import kernel
 from .rotations import orientation_error_k, quat_from_matrix_k
 from .tool_kinematics import ToolKinematics, _chain, _tool_point
@@ -154,27 +155,21 @@ def damping_schedule(measures, onset: SingularityThresholds = DAMPING_ONSET,
     return max_damping * max_damping * (1.0 - level * level)
 
 
-def _mat(x, shape, name):
-    try:
-        a = np.asarray(x, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f'{name} must be numeric: {exc}') from None
-    if a.shape != shape:
-        raise ValueError(f'{name} must have shape {shape}, got {a.shape}')
-    if not np.isfinite(a).all():
-        raise ValueError(f'{name} contains NaN or infinite values')
-    return a
-
-
-def lambda_inverse(A, J) -> np.ndarray:
-    """J A^-1 J^T (6, 6) [1/kg, ...]: A (6, 6) [kg m^2] symmetric positive definite, J (6, 6)."""
-    A = _mat(A, (6, 6), 'A')
-    J = _mat(J, (6, 6), 'J')
+def _cholesky_terms(A, J) -> tuple[np.ndarray, np.ndarray]:
+    """(L, M): A = L L^T (A (6, 6) symmetric positive definite, else ValueError) and
+    M = L^-1 J^T, so that J A^-1 J^T = M^T M."""
+    A = finite_array(A, 'A', (6, 6))
+    J = finite_array(J, 'J', (6, 6))
     try:
         L = np.linalg.cholesky(A)
     except np.linalg.LinAlgError:
         raise ValueError('A is not positive definite') from None
-    M = np.linalg.solve(L, J.T)  # L^-1 J^T
+    return L, np.linalg.solve(L, J.T)
+
+
+def lambda_inverse(A, J) -> np.ndarray:
+    """J A^-1 J^T (6, 6) [1/kg, ...]: A (6, 6) [kg m^2] symmetric positive definite, J (6, 6)."""
+    _, M = _cholesky_terms(A, J)
     return M.T @ M
 
 
@@ -194,7 +189,7 @@ def damping_weights(Lambda_inv) -> np.ndarray:
     """The diagonal of N (6,) (module docstring) for Lambda^-1 = J A^-1 J^T (6, 6):
     (n_v, n_v, n_v, n_w, n_w, n_w), n_v [1/kg] and n_w [1/(kg m^2)] the mean diagonal of the
     position and orientation blocks."""
-    Li = _mat(Lambda_inv, (6, 6), 'Lambda_inv')
+    Li = finite_array(Lambda_inv, 'Lambda_inv', (6, 6))
     nv = float(np.trace(Li[:3, :3])) / 3.0
     nw = float(np.trace(Li[3:, 3:])) / 3.0
     return np.array([nv, nv, nv, nw, nw, nw])
@@ -208,13 +203,7 @@ def robust_lambda(A, J, damping: float) -> tuple[np.ndarray, np.ndarray]:
     """
     if not math.isfinite(damping) or damping < 0.0:
         raise ValueError(f'damping must be >= 0, got {damping}')
-    A = _mat(A, (6, 6), 'A')
-    J = _mat(J, (6, 6), 'J')
-    try:
-        L = np.linalg.cholesky(A)
-    except np.linalg.LinAlgError:
-        raise ValueError('A is not positive definite') from None
-    M = np.linalg.solve(L, J.T)
+    L, M = _cholesky_terms(A, J)
     Li = M.T @ M
     if damping > 0.0:
         Li[np.diag_indices(6)] += damping * damping_weights(Li)
@@ -237,7 +226,7 @@ def task_terms(kin: ToolKinematics, A, q, onset: SingularityThresholds = DAMPING
     """
     if not isinstance(kin, ToolKinematics):
         raise ValueError(f'kin must be a ToolKinematics, got {type(kin).__name__}')
-    q = _mat(q, (6,), 'q')
+    q = finite_array(q, 'q', (6,))
     _, J, D, E = kin.jacobian_terms(q)
     s = kin.singularity(q)
     measures = np.array([s.wrist, s.elbow, s.shoulder])
@@ -252,7 +241,7 @@ _PK = np.array([1, 2, 3, 4, 5, 2, 3, 4, 5, 3, 4, 5, 4, 5, 5])
 
 def velocity_products(qd) -> np.ndarray:
     """[qd qd] of eq. 1 (15,): qd_j qd_k, j < k, in the order 12, 13, ..., 56."""
-    qd = _mat(qd, (6,), 'qd')
+    qd = finite_array(qd, 'qd', (6,))
     return qd[_PJ] * qd[_PK]
 
 
@@ -262,15 +251,15 @@ def mu_p(A, B, C, g, J, D, E, qd, Lambda=None) -> tuple[np.ndarray, np.ndarray]:
     of eq. 1 at q; J (6, 6), D (6, 15), E (6, 6) at q (:meth:`ToolKinematics.jacobian_terms`);
     qd (6,) [rad/s]. Lambda (6, 6): default the exact one (:func:`lambda_matrix`).
     """
-    A = _mat(A, (6, 6), 'A')
-    B = _mat(B, (6, 15), 'B')
-    C = _mat(C, (6, 6), 'C')
-    g = _mat(g, (6,), 'g')
-    J = _mat(J, (6, 6), 'J')
-    D = _mat(D, (6, 15), 'D')
-    E = _mat(E, (6, 6), 'E')
-    qd = _mat(qd, (6,), 'qd')
-    Lam = lambda_matrix(A, J) if Lambda is None else _mat(Lambda, (6, 6), 'Lambda')
+    A = finite_array(A, 'A', (6, 6))
+    B = finite_array(B, 'B', (6, 15))
+    C = finite_array(C, 'C', (6, 6))
+    g = finite_array(g, 'g', (6,))
+    J = finite_array(J, 'J', (6, 6))
+    D = finite_array(D, 'D', (6, 15))
+    E = finite_array(E, 'E', (6, 6))
+    qd = finite_array(qd, 'qd', (6,))
+    Lam = lambda_matrix(A, J) if Lambda is None else finite_array(Lambda, 'Lambda', (6, 6))
     pp = velocity_products(qd)
     b = B @ pp + C @ (qd * qd)
     jdqd = D @ pp + E @ (qd * qd)
@@ -360,17 +349,17 @@ def osc_torque(kin: ToolKinematics, q, qd, pose_d, twist_d, accel_d, kp, kv,
         pd, quatd = pose_d
     except (TypeError, ValueError):
         raise ValueError('pose_d must be (position, quaternion)') from None
-    pd = _mat(pd, (3,), 'position')
-    quatd = _mat(quatd, (4,), 'quaternion')
+    pd = finite_array(pd, 'position', (3,))
+    quatd = finite_array(quatd, 'quaternion', (4,))
     n = float(np.linalg.norm(quatd))
     if abs(n - 1.0) > 1e-6:
         raise ValueError(f'quaternion must be unit, |q| = {n}')
-    args = [_mat(x, (6,), nm) for x, nm in ((q, 'q'), (qd, 'qd'), (twist_d, 'twist_d'),
-                                            (accel_d, 'accel_d'), (kp, 'kp'), (kv, 'kv'))]
-    mats = [np.ascontiguousarray(_mat(x, s, nm)) for x, s, nm in (
+    args = [finite_array(x, nm, (6,)) for x, nm in (
+        (q, 'q'), (qd, 'qd'), (twist_d, 'twist_d'), (accel_d, 'accel_d'), (kp, 'kp'), (kv, 'kv'))]
+    mats = [np.ascontiguousarray(finite_array(x, nm, s)) for x, s, nm in (
         (terms.J, (6, 6), 'J'), (terms.Lambda, (6, 6), 'Lambda'), (terms.D, (6, 15), 'D'),
         (terms.E, (6, 6), 'E'), (B, (6, 15), 'B'), (C, (6, 6), 'C'))]
-    g = np.ascontiguousarray(_mat(g, (6,), 'g'))
+    g = np.ascontiguousarray(finite_array(g, 'g', (6,)))
     tau, err = np.empty(6), np.empty(12)
     q, qd, vd, ad, kp, kv = (np.ascontiguousarray(a) for a in args)
     osc_torque_raw(kin.geometry, kin.tool, q, qd, np.ascontiguousarray(pd),

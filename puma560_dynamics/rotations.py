@@ -23,6 +23,7 @@ import math
 import numpy as np
 from numba import njit
 
+from ._inputs import finite_array
 from ._jit import kernel
 
 __all__ = [
@@ -176,27 +177,11 @@ def angular_rates_k(px, py, pz, dx, dy, dz, ex, ey, ez):
 
 
 def _vec(x, n: int, name: str) -> np.ndarray:
-    try:
-        a = np.asarray(x, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f'{name} must be numeric: {exc}') from None
-    if a.shape != (n,):
-        raise ValueError(f'{name} must have shape ({n},), got {a.shape}')
-    if not np.isfinite(a).all():
-        raise ValueError(f'{name} contains NaN or infinite values')
-    return a
+    return finite_array(x, name, (n,))
 
 
 def _mat3(R, name: str = 'R') -> np.ndarray:
-    try:
-        a = np.asarray(R, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f'{name} must be numeric: {exc}') from None
-    if a.shape != (3, 3):
-        raise ValueError(f'{name} must have shape (3, 3), got {a.shape}')
-    if not np.isfinite(a).all():
-        raise ValueError(f'{name} contains NaN or infinite values')
-    return a
+    return finite_array(R, name, (3, 3))
 
 
 def quat_from_matrix(R) -> np.ndarray:
