@@ -47,12 +47,7 @@ isolate_ros()  # before rclpy is imported (by the harness)
 
 import numpy as np  # noqa: E402
 
-from puma560_control.harness import (  # noqa: E402
-    STANDARD_END,
-    STANDARD_SCHEDULE,
-    LockstepLoop,
-    tracking_stats,
-)
+from puma560_control.harness import LockstepLoop, tracking_stats  # noqa: E402
 from puma560_dynamics.friction import BREAKAWAY_TORQUE, VISCOUS_FRICTION  # noqa: E402
 
 DIVIDERS = (1, 2, 4, 8, 16, 32)
@@ -199,8 +194,8 @@ def identified_params(c: dict, tmp: Path) -> dict:
 
 
 def run_case(arm=None, servo=None, dynamics=None) -> tuple[dict, dict, np.ndarray]:
-    """The standard motion (the schedule of ``run_standard_motion``, which returns only the
-    record): the record, the servo's stats, and the age [s] of the terms used each period."""
+    """The standard motion (:meth:`LockstepLoop.standard_motion`): the record, the servo's
+    stats, and the age [s] of the terms used each period."""
     with LockstepLoop(arm=arm, servo=servo, dynamics=dynamics) as loop:
         node = loop.servo.core
         ages = []
@@ -213,12 +208,8 @@ def run_case(arm=None, servo=None, dynamics=None) -> tuple[dict, dict, np.ndarra
             return out
 
         node.current_terms = current_terms
-        for t, target, duration in STANDARD_SCHEDULE:
-            loop.run_until(t)
-            if loop.send_goal([target], [duration], degrees=True) != 'accepted':
-                raise RuntimeError('the standard goal was rejected')
-        loop.run_until(STANDARD_END)
-        return loop.record(), dict(node.stats), np.asarray(ages)
+        rec = loop.standard_motion()
+        return rec, dict(node.stats), np.asarray(ages)
 
 
 def overall_rms(st: dict) -> float:

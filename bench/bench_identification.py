@@ -49,12 +49,7 @@ isolate_ros()  # before rclpy is imported (by the harness)
 
 import numpy as np  # noqa: E402
 
-from puma560_control.harness import (  # noqa: E402
-    STANDARD_END,
-    STANDARD_SCHEDULE,
-    LockstepLoop,
-    tracking_stats,
-)
+from puma560_control.harness import LockstepLoop, tracking_stats  # noqa: E402
 from puma560_control.identify import IdentifyClient, Session, record_excitation, record_static_poses  # noqa: E402, E501
 from puma560_control.identify_core import default_excitation, identify, prediction_error, samples  # noqa: E402, E501
 from puma560_control.plant import plant_parameters  # noqa: E402
@@ -138,12 +133,7 @@ def standard_motion(arm: dict, constants, friction=None) -> dict:
         with LockstepLoop(arm=arm, servo=servo, dynamics={'constants': path}) as loop:
             if not np.array_equal(np.array(loop.servo.core.model.k), np.array(constants)):
                 raise RuntimeError('the constants did not reach the servo')
-            for t, target, duration in STANDARD_SCHEDULE:
-                loop.run_until(t)
-                if loop.send_goal([target], [duration], degrees=True) != 'accepted':
-                    raise RuntimeError('the standard goal was rejected')
-            loop.run_until(STANDARD_END)
-            return loop.record()
+            return loop.standard_motion()
 
 
 def quantised(rec, resolution: float = ENCODER_RESOLUTION) -> dict:

@@ -263,6 +263,16 @@ class LockstepLoop:
         ``servo.core.rejections.last_reason['target_pose']`` and the servo's log)."""
         return self.send(pose_msg(position, orientation, frame_id))
 
+    def standard_motion(self) -> dict[str, np.ndarray]:
+        """Run the standard motion (``STANDARD_SCHEDULE`` to ``STANDARD_END``) on this loop;
+        returns :meth:`record`. RuntimeError if the servo rejects a goal."""
+        for t, target, duration in STANDARD_SCHEDULE:
+            self.run_until(t)
+            if self.send_goal([target], [duration], degrees=True) != 'accepted':
+                raise RuntimeError('the standard goal was rejected')
+        self.run_until(STANDARD_END)
+        return self.record()
+
     def record(self, rows: list | None = None) -> dict[str, np.ndarray]:
         """Per servo period: t (N,), q, qd, q_ref, qd_ref, qdd_ref, command (N, 6); of the
         running servo, or of ``rows`` (e.g. one of ``servo_records``)."""
@@ -294,12 +304,7 @@ def run_standard_motion(arm: dict | None = None, servo: dict | None = None,
                         dynamics: dict | None | bool = None) -> dict[str, np.ndarray]:  # fmt: skip
     """The standard motion in lockstep; returns :meth:`LockstepLoop.record`."""
     with LockstepLoop(arm=arm, servo=servo, dynamics=dynamics) as loop:
-        for t, target, duration in STANDARD_SCHEDULE:
-            loop.run_until(t)
-            if loop.send_goal([target], [duration], degrees=True) != 'accepted':
-                raise RuntimeError('the standard goal was rejected')
-        loop.run_until(STANDARD_END)
-        return loop.record()
+        return loop.standard_motion()
 
 
 def tracking_stats(rec: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
