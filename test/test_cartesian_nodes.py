@@ -74,6 +74,16 @@ def assert_reached(q, target, kin=KIN):
     assert math.degrees(quat_angle(o, target[1])) < 0.01
 
 
+def track(loop, target):
+    """From t = 0.05 s, the target tracked until SETTLE after its path ends: (the servo's
+    trajectory, the record, the servo's stats)."""
+    loop.run_until(0.05)
+    assert loop.send_pose(*target) == 'accepted'
+    traj = loop.servo.core.traj
+    loop.run_until(traj.end_time + SETTLE)
+    return traj, loop.record(), loop.servo.core.stats
+
+
 def assert_no_jump(rec, t_switch):
     """The command at t_switch changes no more than its largest change per period during
     the 100 ms before, plus 2 D/A steps."""
@@ -315,12 +325,7 @@ def test_task_terms_missing_or_mismatched(case, dynamics, words):
     the task terms itself every Cartesian period, says so, and still meets the tolerances."""
     target = pose_of(Q0, DP, ROT)
     with LockstepLoop(arm=AT_Q0, dynamics=dynamics) as loop:
-        loop.run_until(0.05)
-        assert loop.send_pose(*target) == 'accepted'
-        traj = loop.servo.core.traj
-        loop.run_until(traj.end_time + SETTLE)
-        rec = loop.record()
-        stats = loop.servo.core.stats
+        traj, rec, stats = track(loop, target)
         assert loop.log_lines('servo_node', words), case
     assert stats['task_local_evaluations'] == stats['cartesian_periods'] > 0
     m = during(rec, traj)
@@ -370,12 +375,7 @@ def test_tool_offset_through_the_nodes():
     target = pose_of(Q0, DP, ROT, kin)
     with LockstepLoop(arm=AT_Q0, servo={'tool_offset': offset},
                       dynamics={'tool_offset': offset}) as loop:  # fmt: skip
-        loop.run_until(0.05)
-        assert loop.send_pose(*target) == 'accepted'
-        traj = loop.servo.core.traj
-        loop.run_until(traj.end_time + SETTLE)
-        rec = loop.record()
-        stats = loop.servo.core.stats
+        traj, rec, stats = track(loop, target)
     assert stats['rejected_task_terms'] == 0 and stats['task_local_evaluations'] == 0
     m = during(rec, traj)
     tool_points = kin.fk(rec['q'][m])[:, :3, 3]

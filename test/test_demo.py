@@ -35,23 +35,29 @@ SERVO = re.compile(r'^servo rate\s+(\S+) Hz\s+\(its /diagnostics', re.M)
 DYNAMICS = re.compile(r'^dynamics rate\s+(\S+) Hz', re.M)
 
 
-@pytest.mark.processes
-def test_quick_demo_prints_the_table_and_draws(tmp_path):
-    out = tmp_path / 'd.png'
-    cmd = [sys.executable, '-m', 'puma560_control.demo', '--quick', '--out', str(out)]
+def run_demo(args: list[str], timeout: float) -> subprocess.CompletedProcess:
+    """``python -m puma560_control.demo *args``; fails the test after ``timeout`` [s],
+    stopping the demo by SIGINT (it stops its nodes; no SIGKILL while it can: orphans)."""
+    cmd = [sys.executable, '-m', 'puma560_control.demo', *args]
     p = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                          text=True)  # fmt: skip
     try:
-        stdout, stderr = p.communicate(timeout=150)
+        stdout, stderr = p.communicate(timeout=timeout)
     except subprocess.TimeoutExpired:
-        p.send_signal(signal.SIGINT)  # let the demo stop its nodes (no SIGKILL: orphans)
+        p.send_signal(signal.SIGINT)
         stdout, stderr = p.communicate(timeout=30)
-        pytest.fail(f'the demo took more than 150 s\n{stdout}\n{stderr}')
+        pytest.fail(f'the demo took more than {timeout:g} s\n{stdout}\n{stderr}')
     finally:
         if p.poll() is None:
             p.kill()
             p.wait()
-    r = subprocess.CompletedProcess(cmd, p.returncode, stdout, stderr)
+    return subprocess.CompletedProcess(cmd, p.returncode, stdout, stderr)
+
+
+@pytest.mark.processes
+def test_quick_demo_prints_the_table_and_draws(tmp_path):
+    out = tmp_path / 'd.png'
+    r = run_demo(['--quick', '--out', str(out)], timeout=150)
     text = f'--- stdout\n{r.stdout}\n--- stderr\n{r.stderr}'
     assert r.returncode == 0, text
     rows = ROW.findall(r.stdout)
@@ -193,21 +199,10 @@ def test_cartesian_demo_traces_the_rectangle(tmp_path):
     recording it came from; the wrist centre near the sides (loosely: real time on a shared
     machine; the 0.5 mm goal is asserted in lockstep, test_cartesian_path.py)."""
     out = tmp_path / 'c.png'
-    cmd = [sys.executable, '-m', 'puma560_control.demo', '--mode', 'cartesian', '--out', str(out)]
-    p = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                         text=True)  # fmt: skip
-    try:
-        stdout, stderr = p.communicate(timeout=180)
-    except subprocess.TimeoutExpired:
-        p.send_signal(signal.SIGINT)
-        stdout, stderr = p.communicate(timeout=30)
-        pytest.fail(f'the demo took more than 180 s\n{stdout}\n{stderr}')
-    finally:
-        if p.poll() is None:
-            p.kill()
-            p.wait()
+    r = run_demo(['--mode', 'cartesian', '--out', str(out)], timeout=180)
+    stdout, stderr = r.stdout, r.stderr
     text = f'--- stdout\n{stdout}\n--- stderr\n{stderr}'
-    assert p.returncode == 0, text
+    assert r.returncode == 0, text
     assert 'goal 6/6' in stderr and 'NOT settled' not in stderr, text
     m = re.search(r'from the sides while tracing: max (\S+) mm', stdout)
     assert m and 0.0 < float(m.group(1)) < 5.0, text
