@@ -70,7 +70,7 @@ from benchutil import (  # noqa: E402
     sig,
 )
 
-DOMAIN = isolate_ros()  # before rclpy is imported (by the harness)
+isolate_ros()  # before rclpy is imported (by the harness)
 
 import numpy as np  # noqa: E402
 

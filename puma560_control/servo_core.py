@@ -427,8 +427,7 @@ class ServoCore:
         try:
             self.terms = unpack_terms(msg)
         except ValueError as exc:
-            self.stats['rejected_terms'] += 1
-            self.rejections.reject('dynamics_terms', str(exc), '; keeping the previous terms')
+            self._reject_terms(str(exc))
             return False
         return True
 
@@ -438,13 +437,16 @@ class ServoCore:
         try:
             check_terms(terms.A, terms.B, terms.C, terms.g, terms.q, terms.stamp)
         except ValueError as exc:
-            self.stats['rejected_terms'] += 1
-            self.rejections.reject('dynamics_terms', str(exc), '; keeping the previous terms')
+            self._reject_terms(str(exc))
             return False
         self.terms = terms
         if terms.task is not None:
             return self._take_task(terms.task, terms.stamp)
         return True
+
+    def _reject_terms(self, reason: str) -> None:
+        self.stats['rejected_terms'] += 1
+        self.rejections.reject('dynamics_terms', reason, '; keeping the previous terms')
 
     def accept_task_terms(self, msg) -> bool:
         """A task_terms message (std_msgs/Float64MultiArray-like: ``layout.dim`` with label,

@@ -321,7 +321,6 @@ class ServoNode(Node):
         self.loop = LoopStats(self.period, extras=('terms_age',))
         self._wire = JointStateWire(self.names)  # names_blob for the fast reader; ~/ messages
         self._cmd_wire = Float64ArrayWire(6)
-        self._q, self._qd = np.empty(6), np.empty(6)
         self._observe = (Decimator(1.0 / p['observation_rate_hz'])
                          if p['observation_rate_hz'] > 0 else None)  # fmt: skip
         self._err_sq, self._err_n = np.zeros(6), 0
@@ -448,6 +447,7 @@ class ServoNode(Node):
         self.core.set_model(model)
         m, z, _, _ = self.source.payload
         self.get_logger().info(f'payload {m:g} kg at z6 = {z:g} m: {model!r}')
+
     def _on_pose(self, msg: PoseStamped) -> None:
         accepted = self.core.accept_pose(msg.pose.position, msg.pose.orientation,
                                          msg.header.frame_id)  # fmt: skip
@@ -464,7 +464,7 @@ class ServoNode(Node):
         if command is None:
             self.loop.reset_gap()
             return None
-        self.cmd_pub.publish(self._cmd_wire.encode(command))
+        self._publish_command(command)
         self.loop.tick(start, time.perf_counter())
         # off the critical path: the command is out
         core = self.core
