@@ -139,6 +139,8 @@ def plant_timing(rounds: int = 7, periods: int = 500) -> dict[str, float]:
     """Median us per 1 ms period of each plant variant (module docstring)."""
     import time
 
+    import mujoco
+
     from puma560_control.sim.mujoco_plant import MujocoPlant
     from puma560_control.sim.plant import Plant, PlantConfig
 
@@ -148,6 +150,10 @@ def plant_timing(rounds: int = 7, periods: int = 500) -> dict[str, float]:
         'explicit (RK4, friction)': lambda: Plant(PlantConfig(params=CONSISTENT), q0=q0),
         'mujoco (RK4, friction per stage)': lambda: MujocoPlant(
             PlantConfig(params=CONSISTENT), q0=q0),
+        'mujoco (same, no contacts)': lambda: MujocoPlant(
+            PlantConfig(params=CONSISTENT), q0=q0, contacts=False),
+        'mujoco (same, Python callback)': lambda: MujocoPlant(
+            PlantConfig(params=CONSISTENT), q0=q0, native_friction=False),
         'mujoco (RK4, friction held)': lambda: MujocoPlant(
             PlantConfig(params=CONSISTENT), q0=q0, friction_per_stage=False),
         'mujoco (Euler, friction held)': lambda: MujocoPlant(
@@ -155,7 +161,8 @@ def plant_timing(rounds: int = 7, periods: int = 500) -> dict[str, float]:
             integrator='Euler'),
     }  # fmt: skip
     tau = model.g(q0)
-    samples: dict[str, list[float]] = {k: [] for k in variants}
+    bare = 'bare mj_step (RK4, contacts, no friction)'
+    samples: dict[str, list[float]] = {k: [] for k in (*variants, bare)}
     for _ in range(rounds):
         for name, make in variants.items():
             plant = make()
@@ -164,6 +171,14 @@ def plant_timing(rounds: int = 7, periods: int = 500) -> dict[str, float]:
             for _ in range(periods):
                 plant.step(tau, 1e-3)
             samples[name].append((time.perf_counter() - t0) / periods * 1e6)
+        # The floor of the MuJoCo plant: MuJoCo's own step of the same model and state.
+        plant = variants['mujoco (RK4, friction per stage)']()
+        plant.step(tau, 1e-3)
+        m, d = plant.mj_model, plant.mj_data
+        t0 = time.perf_counter()
+        for _ in range(periods):
+            mujoco.mj_step(m, d)
+        samples[bare].append((time.perf_counter() - t0) / periods * 1e6)
     res = {k: float(np.median(v)) for k, v in samples.items()}
     print('\nplant period [us], median of', rounds, 'interleaved rounds of', periods)
     for k, v in res.items():

@@ -20,7 +20,12 @@ from puma560_control.sim.mujoco_plant import MujocoPlant, load_mjcf
 from puma560_control.sim.plant import Plant, PlantConfig, plant_parameters
 from puma560_dynamics import CONSISTENT, MEASURED, ExplicitModel, lumped_constants
 from puma560_dynamics.mjcf import mjcf_xml
-from puma560_dynamics.parameters import POSITION_MAX_DEG, POSITION_MIN_DEG, make_consistent
+from puma560_dynamics.parameters import (
+    BREAKAWAY_TORQUE,
+    POSITION_MAX_DEG,
+    POSITION_MIN_DEG,
+    make_consistent,
+)
 
 DT = 1e-3
 Q0 = np.array([0.3, -0.8, 0.9, 0.2, 0.5, -0.3])
@@ -43,10 +48,11 @@ def trajectory(plant, tau):
     return np.array(out)
 
 
-@pytest.mark.parametrize('friction', [True, False])
-def test_same_held_torque_same_trajectory(friction):
+@pytest.mark.parametrize(('friction', 'native'), [(True, True), (True, False), (False, True)])
+def test_same_held_torque_same_trajectory(friction, native):
     config = PlantConfig(params=CONSISTENT, friction=friction)
-    mj = MujocoPlant(config, q0=Q0, qd0=QD0, contacts=False)
+    mj = MujocoPlant(config, q0=Q0, qd0=QD0, contacts=False, native_friction=native)
+    assert mj.native_friction is native
     assert mj.params == CONSISTENT
     ex = Plant(config, q0=Q0, qd0=QD0)
     tau = torques(500)
@@ -56,6 +62,58 @@ def test_same_held_torque_same_trajectory(friction):
     assert np.abs(a[-1, :6] - Q0).max() > 0.05  # it did move
     np.testing.assert_array_equal(mj.applied, ex.applied)
     assert mj.time == pytest.approx(ex.time)
+
+
+def test_the_native_friction_callback_is_the_law():
+    """The compiled mjcb_passive (sim.mujoco_friction) subtracts friction_torque(qvel) from
+    qfrc_passive, whatever MuJoCo had there (here MuJoCo's joint damping, set for the test),
+    with the coefficients given to install; it is available with the pinned MuJoCo."""
+    from puma560_control.sim import mujoco_friction
+    from puma560_dynamics.friction import friction_torque
+
+    assert mujoco_friction.native_passive() is not None, mujoco_friction.UNAVAILABLE
+    m = load_mjcf(mjcf_xml(CONSISTENT))
+    m.dof_damping[:] = [0.5, 0.4, 0.3, 0.2, 0.1, 0.05]
+    d = mujoco.MjData(m)
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        d.qpos[:], d.qvel[:] = rng.uniform(-1, 1, 6), rng.uniform(-0.1, 0.1, 6)
+        coulomb, viscous = rng.uniform(0, 10, 6), rng.uniform(0, 3, 6)
+        v_s = rng.uniform(0.01, 0.1)
+        mujoco.mj_forward(m, d)
+        before = d.qfrc_passive.copy()
+        np.testing.assert_allclose(before, -m.dof_damping * d.qvel, rtol=1e-15, atol=0)
+        other = mujoco.MjData(m)  # another mjData of the same model, same state
+        other.qpos[:], other.qvel[:] = d.qpos, d.qvel
+        assert mujoco_friction.install(d._address, coulomb, viscous, v_s)
+        try:
+            mujoco.mj_forward(m, d)
+            mujoco.mj_forward(m, other)
+        finally:
+            mujoco_friction.release()
+        np.testing.assert_allclose(d.qfrc_passive,
+                                   before - friction_torque(d.qvel, coulomb, viscous, v_s),
+                                   rtol=1e-14, atol=1e-14)  # fmt: skip
+        np.testing.assert_array_equal(other.qfrc_passive, before)  # only the registered one
+        mujoco.mj_forward(m, d)  # released: the callback, still set, does nothing
+        np.testing.assert_array_equal(d.qfrc_passive, before)
+
+
+def test_two_plants_stepped_in_turn_keep_their_own_friction():
+    """The native callback's coefficients are global, as MuJoCo's callback is: each step sets
+    its own plant's. Two MuJoCo plants of different friction, stepped in turn, each follow
+    their explicit twin."""
+    high = dict(coulomb=3.0 * BREAKAWAY_TORQUE, viscous=np.full(6, 2.5))
+    pairs = [(MujocoPlant(PlantConfig(params=CONSISTENT, **kw), q0=Q0, qd0=QD0, contacts=False),
+              Plant(PlantConfig(params=CONSISTENT, **kw), q0=Q0, qd0=QD0))
+             for kw in ({}, high)]  # fmt: skip
+    for t in torques(200):
+        for mj, ex in pairs:
+            mj.step(t, DT)
+            ex.step(t, DT)
+    for mj, ex in pairs:
+        np.testing.assert_allclose(mj.q, ex.q, rtol=0, atol=1e-11)
+    assert np.abs(pairs[0][0].q - pairs[1][0].q).max() > 1e-3  # the frictions differ
 
 
 def test_held_friction_is_first_order_in_the_step():
@@ -161,6 +219,9 @@ def test_bad_input():
         mj.step(np.zeros(6), 0.0)
     with pytest.raises(ValueError, match='tau_cmd'):
         mj.step(np.zeros(5), DT)
-    assert mujoco.get_mjcb_passive() is None  # the global callback never leaks
+    # The global callback never leaks: none, or the native one, which acts on no data now.
+    from puma560_control.sim import mujoco_friction
+    assert mujoco.get_mjcb_passive() in (None, mujoco_friction.native_passive())
+    assert mujoco_friction._DATA[0] == 0
     with pytest.raises(ValueError, match='MuJoCo refuses the printed arm: .*inertia'):
         load_mjcf(mjcf_xml(MEASURED), 'the printed arm')

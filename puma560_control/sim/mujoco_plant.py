@@ -14,9 +14,13 @@ our own equations. Pure Python and MuJoCo; no ROS.
   same coefficients), applied as a joint force. By default it is added to the passive joint
   forces by MuJoCo's ``mjcb_passive`` callback, so every RK4 stage sees the friction of its
   own velocity, as in the explicit plant: the two plants then agree to rounding (friction
-  included). ``friction_per_stage=False`` instead holds it in ``qfrc_applied`` over each
-  MuJoCo step (first order in the step; docs/ENGINES.md has the measured error per substeps).
-  The callback is global in MuJoCo: it is set only inside :meth:`step` and removed after.
+  included). The callback is native code (:mod:`.mujoco_friction`, compiled once per
+  process); where it cannot be made, a Python callback computes the same law
+  (``native_friction`` says which runs). ``friction_per_stage=False`` instead holds it in
+  ``qfrc_applied`` over each MuJoCo step (first order in the step; docs/ENGINES.md has the
+  measured error per substeps). The callback is global in MuJoCo: the native one acts only
+  on this plant's data and only inside :meth:`step`; the Python one is set only inside
+  :meth:`step` and removed after.
 - Integrator: MuJoCo's RK4 (the MJCF's option; ``integrator='Euler'`` or
   ``'implicitfast'`` trade accuracy for time), timestep dt / substeps.
 - Brakes: :meth:`hold` locks the joints for dt (velocity zero, position kept), as Plant.
@@ -30,9 +34,12 @@ our own equations. Pure Python and MuJoCo; no ROS.
 
 from __future__ import annotations
 
+import math
+
 import mujoco
 import numpy as np
 
+from puma560_control.sim import mujoco_friction
 from puma560_control.sim.plant import Actuated, PlantConfig, _vec6
 from puma560_dynamics.friction import friction_torque
 from puma560_dynamics.mjcf import mjcf_xml
@@ -68,18 +75,22 @@ class MujocoPlant(Actuated):
 
     def __init__(self, config: PlantConfig | None = None, q0=None, qd0=None,
                  contacts: bool = True, integrator: str = 'RK4',
-                 friction_per_stage: bool = True):  # fmt: skip
+                 friction_per_stage: bool = True, native_friction: bool = True):  # fmt: skip
         self.config = config or PlantConfig()
         if integrator not in INTEGRATORS:
             raise ValueError(f'integrator must be one of {tuple(INTEGRATORS)}, got '
                              f'{integrator!r}')  # fmt: skip
         self.integrator = integrator
         self.friction_per_stage = bool(friction_per_stage)
+        # The native callback if asked for and available (its reason in
+        # mujoco_friction.UNAVAILABLE otherwise): compiled here, never in a step.
+        self.native_friction = bool(native_friction) and \
+            mujoco_friction.native_passive() is not None  # fmt: skip
         self.params: Parameters = make_consistent(self.config.params)
         self.contacts = bool(contacts)
         self.payload: tuple[float, float, float, float] | None = None
         self.mj_model = self._compile(None)
-        self.mj_data = mujoco.MjData(self.mj_model)
+        self._bind(mujoco.MjData(self.mj_model))
         self.q = _vec6(np.zeros(6) if q0 is None else q0, 'q0', nonneg=False)
         self.qd = _vec6(np.zeros(6) if qd0 is None else qd0, 'qd0', nonneg=False)
         self.applied = np.zeros(6)
@@ -93,22 +104,30 @@ class MujocoPlant(Actuated):
             m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
         return m
 
+    def _bind(self, data: mujoco.MjData) -> None:
+        """Make data the plant's MjData; keep numpy views of the arrays a step touches (each
+        attribute read of MjData makes a new view: a microsecond a read at 1 kHz)."""
+        self.mj_data = data
+        self._qpos, self._qvel, self._qfrc_applied = data.qpos, data.qvel, data.qfrc_applied
+        self._address = data._address  # what the native friction callback acts on
+        self._timestep = None  # the model's opt.timestep is set at the first step
+
     # -- state, kept in MuJoCo's data ----------------------------------------------------
     @property
     def q(self) -> np.ndarray:
-        return self.mj_data.qpos.copy()
+        return self._qpos.copy()
 
     @q.setter
     def q(self, value) -> None:
-        self.mj_data.qpos[:] = value
+        self._qpos[:] = value
 
     @property
     def qd(self) -> np.ndarray:
-        return self.mj_data.qvel.copy()
+        return self._qvel.copy()
 
     @qd.setter
     def qd(self, value) -> None:
-        self.mj_data.qvel[:] = value
+        self._qvel[:] = value
 
     # -- the Plant interface -------------------------------------------------------------
     def accel(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray) -> np.ndarray:
@@ -130,9 +149,18 @@ class MujocoPlant(Actuated):
         if not np.isfinite(dt) or dt <= 0:
             raise ValueError(f'dt must be > 0, got {dt}')
         m, d, c = self.mj_model, self.mj_data, self.config
-        m.opt.timestep = dt / c.substeps
-        d.qfrc_applied[:] = tau
-        if c.friction and self.friction_per_stage:
+        h = dt / c.substeps
+        if h != self._timestep:
+            m.opt.timestep = self._timestep = h
+        self._qfrc_applied[:] = tau
+        if c.friction and self.friction_per_stage and self.native_friction:
+            mujoco_friction.install(self._address, c.coulomb, c.viscous, c.stiction_velocity)
+            try:
+                for _ in range(c.substeps):
+                    mujoco.mj_step(m, d)
+            finally:  # the callback stays set, but acts on nothing until the next install
+                mujoco_friction.release()
+        elif c.friction and self.friction_per_stage:
             mujoco.set_mjcb_passive(self._passive)
             try:
                 for _ in range(c.substeps):
@@ -142,10 +170,12 @@ class MujocoPlant(Actuated):
         else:
             for _ in range(c.substeps):
                 if c.friction:
-                    d.qfrc_applied[:] = tau - friction_torque(d.qvel, c.coulomb, c.viscous,
-                                                              c.stiction_velocity)  # fmt: skip
+                    self._qfrc_applied[:] = tau - friction_torque(
+                        self._qvel, c.coulomb, c.viscous, c.stiction_velocity)  # fmt: skip
                 mujoco.mj_step(m, d)
-        if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
+        # One sum for both checks: it is finite exactly when every entry is (short of a
+        # state near 1e308, which has diverged anyway).
+        if not math.isfinite(self._qpos.sum() + self._qvel.sum()):
             raise ValueError(f'the MuJoCo plant diverged at t = {self.time:.6f} s')
         self.applied = tau
         self.time += dt
@@ -176,7 +206,8 @@ class MujocoPlant(Actuated):
         except ValueError as exc:
             raise ValueError(f'payload {payload}: {exc}') from None
         q, qd = self.q, self.qd
-        self.mj_model, self.mj_data = m, mujoco.MjData(m)
+        self.mj_model = m
+        self._bind(mujoco.MjData(m))
         self.q, self.qd = q, qd
         self.payload = new
 
