@@ -86,6 +86,8 @@ def main(argv=None) -> int:
     ap.add_argument('--no-search', action='store_true', help='skip the highest-rate search')
     ap.add_argument('--duration', type=float, help='window per run [s] (10)')
     ap.add_argument('--repeats', type=int, default=3, help='runs per configuration (3)')
+    ap.add_argument('--mujoco', action='store_true',
+                    help='also each layout with arm_sim on the MuJoCo plant, interleaved')
     args = ap.parse_args(argv)
     duration = args.duration or (5.0 if args.quick else loopmon.MOTION_S)
     names = list(loopmon.LAYOUTS)
@@ -136,6 +138,9 @@ def main(argv=None) -> int:
 
     # -- the configurations at 1 kHz, in interleaved rounds (each sees the same noise)
     configs = [(loopmon.SHORT[layout], layout, None) for layout in layouts]
+    if args.mujoco:  # the same layouts with MuJoCo as the arm (issue 15), in the same rounds
+        configs += [(f'{loopmon.SHORT[layout]}, MuJoCo plant', layout,
+                     {'arm_sim': {'plant': 'mujoco'}}) for layout in layouts]  # fmt: skip
     if not args.quick:
         configs += [
             ('three processes, reliable streams', 'three processes',
@@ -171,6 +176,11 @@ def main(argv=None) -> int:
         'its /diagnostics, commands Hz received by arm_sim; lat = state published -> its '
         'command received, at arm_sim; RMS x = real-time tracking RMS / lockstep; others = '
         'the rest of the machine, % of one core)')
+    if args.mujoco:
+        report['mujoco_markdown'] = table(
+            [x for layout in layouts
+             for x in (loopmon.SHORT[layout], f'{loopmon.SHORT[layout]}, MuJoCo plant')],
+            'Our equations vs MuJoCo as the arm (arm_sim plant:=mujoco), same rounds (median)')
     spread = []
     for label, rs in samples.items():
         hz = ', '.join(f'{m["servo_rate_hz"]:.1f}' for m in rs)

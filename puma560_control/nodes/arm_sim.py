@@ -282,6 +282,12 @@ class ArmSim(Node):
         self.params = RuntimeParameters(self, PARAMS, p, self._prepare_parameters,
                                         self._apply_parameters, self.get_logger().info)
         self.scheduling = Scheduling.of(p)  # applied by the runner (:mod:`scheduling`)
+        if getattr(self.plant, 'friction_per_stage', False) and p['friction'] and \
+                not self.plant.native_friction:  # fmt: skip
+            from puma560_control.sim.mujoco_friction import UNAVAILABLE  # MuJoCo plant only
+
+            self.get_logger().warning(  # the MuJoCo plant's slow path: say so, and why
+                f'arm_sim: friction through a Python callback (slower): {UNAVAILABLE}')
         self.get_logger().info(
             f'arm_sim: {p["plant"]} plant, {p["clock_mode"]} at {p["publish_rate_hz"]:g} Hz, '
             f'friction {"on" if p["friction"] else "off"}, perturbation seed {seed}, payload '
