@@ -11,6 +11,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.signals import SignalHandlerOptions
 
+from puma560_control.nodes.heap_trace import HeapSnapshots
 from puma560_control.nodes.scheduling import schedule_loop
 
 __all__ = ['run', 'run_nodes']
@@ -43,7 +44,17 @@ def run_nodes(factories: Sequence[Callable], args=None, executor_class=EventsExe
     spin_once costs ~70 us against ~270 us for the SingleThreadedExecutor), driven by a
     spin_once loop because its spin() busy-loops at 100 % of a core and does not return on
     shutdown.
+
+    ``PUMA560_TRACEMALLOC=DIR`` in the environment (opt-in, for finding what grows):
+    tracemalloc snapshots of the process into DIR, periodically and at exit
+    (:mod:`puma560_control.nodes.heap_trace`); a bad value of its variables exits 2.
     """
+    prog = '+'.join(getattr(f, '__name__', 'node') for f in factories)
+    try:
+        heap = HeapSnapshots.from_env(prog)
+    except ValueError as exc:
+        print(f'{prog}: bad environment: {exc}', file=sys.stderr)
+        return 2
     stop = []
 
     def request_stop(signum, frame):
@@ -73,6 +84,8 @@ def run_nodes(factories: Sequence[Callable], args=None, executor_class=EventsExe
     try:
         while not stop and rclpy.ok():
             executor.spin_once(timeout_sec=0.1)
+            if heap is not None:
+                heap.poll()
     except ExternalShutdownException:
         pass
     finally:
@@ -80,4 +93,6 @@ def run_nodes(factories: Sequence[Callable], args=None, executor_class=EventsExe
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
+        if heap is not None:
+            heap.close()
     return 0
