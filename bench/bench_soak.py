@@ -3,6 +3,7 @@ Soak (issue 18; not a test): the container layout for a long run, as an operator
 it, watching for what grows and what fails.
 
     .venv/bin/python bench/bench_soak.py [--minutes 30] [--restart-every 5] [--rate 1000]
+        [--rss-every 10] [--tracemalloc DIR] [--out bench/out/soak.json]
 
 Processes: ``container arm_sim servo_node`` (direct links, real time) and ``dynamics_node``
 separate (the paper's split), with the shipped parameters. This process runs a client node
@@ -16,11 +17,20 @@ that, until the end:
 - announces a payload now and then (every 10th goal: mass uniform in [0, 2] kg on z6,
   sometimes 0), within the arm's capacity;
 - kills dynamics_node (SIGKILL, as a crash) and starts it again every ``--restart-every``
-  minutes: the servo evaluates locally meanwhile and takes the new node's terms
+  minutes (0: never): the servo evaluates locally meanwhile and takes the new node's terms
   (the viewer and recorder are not attached: follow-up);
-- samples every 10 s the RSS (VmRSS of /proc/<pid>/status) of each process, and collects
-  /diagnostics (loop rate, missed periods) and /rosout (warnings and errors, counted by
-  kind: the text before the first ':' or digit).
+- samples every ``--rss-every`` s (default 10) the RSS (VmRSS of /proc/<pid>/status) of
+  each process, and collects /diagnostics (loop rate, missed periods) and /rosout
+  (warnings and errors, counted by kind: the text before the first ':' or digit).
+
+``--goal-every S`` sends the next goal S s after the last, reached or not (a fixed load:
+goals pre-empt moves; the verdict is where the arm was at the next goal).
+``--send-goal`` sends the joint goals with the ``send_goal`` console script, one process
+(one DDS participant, joining and leaving) per goal, as an operator's shell loop would.
+``--tracemalloc DIR`` gives the node processes ``PUMA560_TRACEMALLOC=DIR``
+(:mod:`puma560_control.nodes.heap_trace`: a tracemalloc snapshot every 30 s) and reports,
+per process, the Python allocation sites that grew most from the first snapshot after the
+warm-up to the last. Tracing slows the loops: its rates and RSS are not the plain run's.
 
 Report (printed, and ``bench/out/soak.json``): the rate and missed periods per minute of
 each loop, the RSS of every process over time and its growth (least-squares slope [kB/h],
@@ -37,6 +47,7 @@ import json
 import os
 import re
 import signal
+import subprocess
 import sys
 import time
 from collections import Counter, defaultdict
@@ -77,6 +88,22 @@ def slope_kb_per_h(samples: list[tuple[float, int]], skip_s: float = 60.0) -> fl
     return float(np.polyfit(t, r, 1)[0] * 3600.0)
 
 
+def heap_growth(directory: Path, pids: dict[str, int], after_wall: float) -> dict[str, list]:
+    """Per RSS series, :func:`top_growth` from the first snapshot of its process written
+    at or after ``after_wall`` (wall clock [s]: the warm-up excluded) to its last one."""
+    from puma560_control.nodes.heap_trace import top_growth
+
+    out = {}
+    for key, pid in pids.items():
+        snaps = sorted(directory.glob(f'*-{pid}-*.tm'))
+        later = [p for p in snaps if p.stat().st_mtime >= after_wall]
+        if len(later) >= 2:
+            out[key] = top_growth(later[0], later[-1])
+        else:
+            out[key] = [f'{len(later)} snapshot(s) after the warm-up: nothing to compare']
+    return out
+
+
 def warning_kind(text: str) -> str:
     return re.split(r'[:0-9]', text, maxsplit=1)[0].strip()[:60] or text[:60]
 
@@ -87,9 +114,28 @@ def main(argv=None) -> int:
     ap.add_argument('--restart-every', type=float, default=5.0, help='[min] dynamics_node')
     ap.add_argument('--rate', type=float, default=1000.0)
     ap.add_argument('--seed', type=int, default=18)
+    ap.add_argument('--rss-every', type=float, default=10.0, help='[s] RSS sampling period')
+    ap.add_argument('--tracemalloc', type=Path, default=None, metavar='DIR',
+                    help='heap snapshots of the node processes into DIR (slows them)')
+    ap.add_argument('--out', type=Path, default=OUT / 'soak.json')
+    ap.add_argument('--goal-every', type=float, default=0.0, metavar='S',
+                    help='[s] the next goal S s after the last, reached or not (0: once reached)')
+    ap.add_argument('--send-goal', action='store_true',
+                    help='joint goals by the send_goal console script, one process each')
     args = ap.parse_args(argv)
+    if not args.rss_every > 0:
+        ap.error(f'--rss-every must be > 0, got {args.rss_every}')
+    if args.goal_every < 0:
+        ap.error(f'--goal-every must be >= 0 (0: the next goal once reached), got '
+                 f'{args.goal_every}')
+    if args.restart_every < 0:
+        ap.error(f'--restart-every must be >= 0 (0: never), got {args.restart_every}')
     isolate_ros()
     env = dict(os.environ)
+    if args.tracemalloc is not None:
+        args.tracemalloc.mkdir(parents=True, exist_ok=True)
+        env.update({'PUMA560_TRACEMALLOC': str(args.tracemalloc),
+                    'PUMA560_TRACEMALLOC_PERIOD_S': '30'})  # fmt: skip
 
     import numpy as np
     import rclpy
@@ -119,13 +165,14 @@ def main(argv=None) -> int:
     from puma560_dynamics.rotations import quat_from_matrix
     from puma560_dynamics.tool_kinematics import ToolKinematics
 
-    logs = OUT / 'soak_logs'
+    logs = args.out.with_name(args.out.stem + '_logs')
     logs.mkdir(parents=True, exist_ok=True)
     params = loopmon.params_file(CONFIG, args.rate, logs / 'params.yaml',
                                  extra={'servo_node': {'log_period_s': 0.0}})  # fmt: skip
     ros = ['--ros-args', '--params-file', str(params)]
     procs: dict[str, loopmon.Proc] = {}
     rss: dict[str, list] = defaultdict(list)
+    pids: dict[str, int] = {}  # the process of each RSS series
     restarts, crashes = 0, []
     rng = np.random.default_rng(args.seed)
     kin = ToolKinematics()
@@ -169,6 +216,16 @@ def main(argv=None) -> int:
     goals = []
     t0 = time.monotonic()
 
+    def send_goal(q_goal) -> None:
+        cmd = [str(BIN / 'send_goal'), '--rad', *map(str, q_goal), '--time', '1.5',
+               '--timeout', '20', *ros]  # fmt: skip
+        try:
+            subprocess.run(cmd, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                           stderr=subprocess.DEVNULL, timeout=30, start_new_session=True,
+                           check=False)  # fmt: skip
+        except subprocess.TimeoutExpired:  # run() has killed it
+            crashes.append((round(time.monotonic() - t0, 1), 'send_goal', 'timeout'))
+
     def spin(seconds: float) -> None:
         end = time.monotonic() + seconds
         while time.monotonic() < end:
@@ -188,8 +245,9 @@ def main(argv=None) -> int:
             spin(0.2)
         if q_now[0] is None:
             raise RuntimeError(f'no joint states within 90 s (logs: {logs})')
-        t0 = time.monotonic()
-        next_rss, next_restart = 0.0, args.restart_every * 60.0
+        t0, t0_wall = time.monotonic(), time.time()
+        next_rss = 0.0
+        next_restart = args.restart_every * 60.0 if args.restart_every > 0 else float('inf')
         end = args.minutes * 60.0
         k = 0
         while time.monotonic() - t0 < end:
@@ -198,7 +256,8 @@ def main(argv=None) -> int:
                 for name, p in procs.items():  # one series per dynamics_node incarnation
                     key = name if name == 'container' else f'{name}#{restarts}'
                     rss[key].append((round(now, 1), rss_kb(p.pid)))
-                next_rss += 10.0
+                    pids[key] = p.pid
+                next_rss += args.rss_every
             if now >= next_restart:
                 os.killpg(procs['dynamics_node'].pid, signal.SIGKILL)
                 procs['dynamics_node'].popen.wait()
@@ -215,12 +274,15 @@ def main(argv=None) -> int:
                 step = rng.normal(size=3)
                 Tq[:3, 3] += step / np.linalg.norm(step) * rng.uniform(0.05, 0.15)
                 pose_pub.publish(pose_msg(Tq[:3, 3], quat_from_matrix(Tq[:3, :3])))
+            elif args.send_goal:  # a new process (a DDS participant) per goal, as from a shell
+                send_goal(q_goal)
             else:
                 goal_pub.publish(trajectory_msg([q_goal.tolist()], [1.5]))
             sent, n_rej = time.monotonic(), len(rosout)
             reached = False
-            while time.monotonic() - sent < WAIT_S and len(rosout) == n_rej:
-                spin(0.1)
+            limit = args.goal_every or WAIT_S
+            while time.monotonic() - sent < limit and len(rosout) == n_rej:
+                spin(0.05 if args.goal_every else 0.1)
                 q, qd = q_now[0]
                 if np.abs(qd).max() > 0.01:
                     continue
@@ -228,10 +290,10 @@ def main(argv=None) -> int:
                     reached = np.linalg.norm(kin.fk(q)[:3, 3] - Tq[:3, 3]) < 2e-3
                 else:
                     reached = np.rad2deg(np.abs(q - q_goal)).max() < 0.2
-                if reached:
+                if reached and not args.goal_every:
                     break
             verdict = ('reached' if reached else 'rejected: ' + rosout[-1][1]
-                       if len(rosout) > n_rej else f'not reached in {WAIT_S:g} s')  # fmt: skip
+                       if len(rosout) > n_rej else f'not reached in {limit:g} s')  # fmt: skip
             goals.append({'t': round(sent - t0, 2), 'kind': 'pose' if cartesian else 'joint',
                           'verdict': verdict})  # fmt: skip
             k += 1
@@ -259,7 +321,10 @@ def main(argv=None) -> int:
               'rss_kb': dict(rss),
               'rss_growth_kb_per_h': {k: slope_kb_per_h(v) for k, v in rss.items()},
               'loops_per_minute': loops}  # fmt: skip
-    (OUT / 'soak.json').write_text(json.dumps(report, indent=1))
+    if args.tracemalloc is not None:
+        report['heap_growth'] = heap_growth(args.tracemalloc, pids, t0_wall + 60.0)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(report, indent=1))
     print(report['machine'])
     print(f'{args.minutes:g} min, dynamics_node restarted {restarts} x, crashes {crashes}')
     print(f'goals: {len(goals)} {dict(verdicts)}')
@@ -267,10 +332,14 @@ def main(argv=None) -> int:
         print(f'{name}: ' + ', '.join(f'{x["rate_hz"]:.1f} Hz/{x["missed"]}' for x in v))
     for name, s in report['rss_growth_kb_per_h'].items():
         print(f'RSS {name}: {rss[name][0][1]} -> {rss[name][-1][1]} kB, growth '
-              f'{"n/a" if s is None else f"{s:.0f} kB/h"} (from minute 1)')
+              f'{"n/a" if s is None else f"{s:.0f} kB/h ({s / 3600:.3f} kB/s)"} '
+              '(least squares from minute 1)')
     for kind, n in warnings.most_common():
         print(f'  {n:5d}  {kind}')
-    print(f'wrote {OUT / "soak.json"}')
+    for name, lines in report.get('heap_growth', {}).items():
+        print(f'Python heap of {name} (tracemalloc):')
+        print('\n'.join('  ' + line for line in lines))
+    print(f'wrote {args.out}')
     return 0 if not crashes else 1
 
 
