@@ -154,6 +154,124 @@ def test_arm_model_poses_the_links_as_the_kinematics():
         np.testing.assert_allclose(T, kin.fk(q), atol=1e-9)  # float round-off only
 
 
+def test_direct_orientation_is_what_the_public_setter_sends():
+    """The arm's fast orientation path (viser's own message, without the public setter's
+    checks) is taken on the pinned viser, leaves the node's state as the public setter
+    does, queues one SetOrientationMessage per assignment, and sends nothing for a
+    removed node."""
+    viser = pytest.importorskip('viser')
+    from viser import _messages
+
+    from puma560_control.tools.viewer.scene import orientation_setter
+
+    server = viser.ViserServer(host='127.0.0.1', port=_free_port(), verbose=False)
+    try:
+        a, b = server.scene.add_frame('/a'), server.scene.add_frame('/b')
+        sent = []
+        queue = a._impl.api._queue_scene_message
+        a._impl.api._queue_scene_message = lambda m: (sent.append(m), queue(m))
+        try:
+            fast = orientation_setter(a)
+            assert getattr(fast, 'direct', False), 'viser changed: the fast path is not taken'
+            w = (math.cos(0.3), 0.0, 0.0, math.sin(0.3))
+            fast(w)
+            b.wxyz = w  # the public setter, for comparison
+            np.testing.assert_array_equal(a.wxyz, b.wxyz)
+            assert [type(m) for m in sent] == [_messages.SetOrientationMessage] * 2
+            assert [m.name for m in sent] == ['/a', '/b']
+            assert tuple(sent[0].wxyz) == tuple(sent[1].wxyz) == w
+            a.remove()
+            n = len(sent)
+            fast((1.0, 0.0, 0.0, 0.0))
+            assert not [m for m in sent[n:] if isinstance(m, _messages.SetOrientationMessage)]
+        finally:
+            a._impl.api._queue_scene_message = queue
+        # a stand-in handle without viser's internals: the public setter
+        h = _FakeHandle(wxyz=(1.0, 0, 0, 0))
+        orientation_setter(h)(w)
+        assert h.wxyz == w
+    finally:
+        server.stop()
+
+
+@pytest.mark.processes
+def test_viewer_node_polls_the_streams_at_its_draw_rate():
+    """The 250 Hz streams reach the scene without callbacks of their own (their node has no
+    executor): the draw timer takes the newest state and reference, and every queued error
+    sample the plots keep (at most one per their resolution)."""
+    viser = pytest.importorskip('viser')
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from sensor_msgs.msg import JointState
+
+    from puma560_control.tools.viewer.ros import ViewerNode
+    from puma560_control.tools.viewer.scene import ViewerScene
+    from puma560_control.wire.contract import JOINT_STATES_DECIMATED, JointStateWire, stream_qos
+
+    ctx = Context()
+    rclpy.init(context=ctx)
+    server = viser.ViserServer(host='127.0.0.1', port=_free_port(), verbose=False)
+    ex = SingleThreadedExecutor(context=ctx)
+    try:
+        scene = ViewerScene(server, 'live')
+        viewer = ViewerNode(scene, draw_hz=20.0, context=ctx)
+        pub_node = rclpy.create_node('streams_source', context=ctx)
+        qos = stream_qos('reliable')
+        pubs = {k: pub_node.create_publisher(JointState, topic, qos) for k, topic in (
+            ('state', JOINT_STATES_DECIMATED), ('reference', '/servo_node/reference'),
+            ('error', '/servo_node/error'))}  # fmt: skip
+        ex.add_node(viewer)
+        ex.add_node(pub_node)
+        assert viewer.streams.executor is None
+        deadline = time.monotonic() + 30
+        while min(p.get_subscription_count() for p in pubs.values()) == 0:
+            ex.spin_once(timeout_sec=0.05)
+            assert time.monotonic() < deadline, 'the viewer did not subscribe'
+        wire = JointStateWire(JOINT_NAMES)
+        ns0 = 100 * 10**9
+
+        def burst(stamps_ms, q0=0.0):
+            """Publish one message per stamp on each stream between two draws, then spin
+            until the viewer has taken them (its draw timer)."""
+            before = dict(viewer.received)
+            for k, ms in enumerate(stamps_ms):
+                q = np.full(6, q0 + 1e-3 * k)
+                for p in pubs.values():
+                    p.publish(wire.encode(ns0 + ms * 10**6, q, q, np.full(6, 10.0)))
+            deadline = time.monotonic() + 20
+            while viewer.received['state'] == before['state'] or (
+                    viewer.received['error'] == before['error']):
+                ex.spin_once(timeout_sec=0.05)
+                assert time.monotonic() < deadline, 'the viewer took nothing'
+            for _ in range(10):  # a few more draws: nothing else arrives
+                ex.spin_once(timeout_sec=0.06)
+            return {k: viewer.received[k] - before[k] for k in before}
+
+        # ten samples 30 ms apart (coarser than the plots' 20 ms): every one is plotted, the
+        # arm and the ghost get the newest only
+        got = burst([30 * k for k in range(10)])
+        assert got['error'] == 10 and got['state'] <= 2 and got['reference'] <= 2, got
+        np.testing.assert_allclose(scene.measured(), 9e-3)
+        np.testing.assert_allclose(scene._q_ref, 9e-3)
+        te, e = scene.errors.arrays()
+        np.testing.assert_allclose(te - 100.0, 0.03 * np.arange(10), atol=1e-9)
+        np.testing.assert_allclose(e[:, 0], np.rad2deg(1e-3 * np.arange(10)))
+        # ten 6 ms apart (finer than the plots): the samples 24 ms apart are kept, as the
+        # plots' window would keep them; the others are not parsed
+        got = burst([1000 + 6 * k for k in range(10)], q0=1.0)
+        assert got['error'] == 3, got
+        np.testing.assert_allclose(scene.errors.arrays()[0][-3:] - 100.0, (1.0, 1.024, 1.048),
+                                   atol=1e-9)  # fmt: skip
+        assert scene.draws > 0
+        viewer.destroy_node()
+        pub_node.destroy_node()
+    finally:
+        ex.shutdown()
+        server.stop()
+        rclpy.try_shutdown(context=ctx)
+
+
 class _Recorder:
     def __init__(self):
         self.calls = []

@@ -10,10 +10,18 @@ the commanded torque, at the servo's observation rate, 250 Hz: the decimated com
 ``effort_commands`` is the 1 kHz stream and is not read), ``target_pose``, ``/diagnostics``
 and ``/rosout`` (the servo's verdicts on goals and targets). Published: ``target_pose`` (a
 gizmo release) and ``joint_trajectory`` (send, and hold without the servo's hold service).
+
+The three 250 Hz streams are not on the executor: their subscriptions belong to a second
+node, ``<name>_streams``, which no executor spins, and the draw timer drains their queues
+(``take``) at ``draw_hz``: one wake-up per draw instead of 750 callbacks a second (the
+viewer's CPU with a browser connected fell from 19 % to a few % of a core, docs/VISUALIZE.md).
+The state and the reference keep the newest message (depth 1); the error keeps its queue
+(depth 16, best effort), of which the plots take one sample per ``TimeWindow.min_dt``.
 """
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -53,9 +61,17 @@ __all__ = ['ViewerNode', 'VERDICTS']
 VERDICTS = ('target_pose rejected', 'target_pose accepted', 'goal rejected', 'goal accepted')
 
 
+# ~/error: a queue between two draws (250 Hz / 30 Hz), best effort: a plot misses nothing
+# by a lost sample, and the reader then sends no acknowledgements
+ERROR_QOS = QoSProfile(depth=16, reliability=ReliabilityPolicy.BEST_EFFORT)
+
+
 def _level(level) -> int:
     return level[0] if isinstance(level, bytes | bytearray) else int(level)
 
+
+def _unspun(_msg) -> None:
+    """The callback of a polled subscription: never called (its node is not spun)."""
 
 
 def _seconds(stamp) -> float:
@@ -84,12 +100,19 @@ class ViewerNode(Node):
         self._started = time.time()
         best = stream_qos('best_effort')
         self.create_subscription(String, ROBOT_DESCRIPTION, self._on_description, LATCHED_QOS)
-        self.create_subscription(JointState, JOINT_STATES_DECIMATED, self._on_state, best,
-                                 raw=True)  # fmt: skip
-        self.create_subscription(JointState, f'/{self.servo}/reference', self._on_reference,
-                                 best, raw=True)  # fmt: skip
-        self.create_subscription(JointState, f'/{self.servo}/error', self._on_error,
-                                 stream_qos('reliable'), raw=True)  # every sample: the plots
+        # the streams: polled by the draw timer from a node no executor spins (module doc)
+        self.streams = Node(f'{node_name}_streams', context=self.context,
+                            namespace=self.get_namespace())  # fmt: skip
+        sub = self.streams.create_subscription
+        self._polled = [  # (subscription, handler, every message or the newest only)
+            (sub(JointState, JOINT_STATES_DECIMATED, _unspun, best, raw=True), self._on_state,
+             False),
+            (sub(JointState, f'/{self.servo}/reference', _unspun, best, raw=True),
+             self._on_reference, False),
+            (sub(JointState, f'/{self.servo}/error', _unspun, ERROR_QOS, raw=True),
+             self._on_error, True)]  # fmt: skip
+        self._error_t = -math.inf  # stamp of the last ~/error sample kept [s]
+        self._min_dt = scene.errors.min_dt
         self.create_subscription(PoseStamped, TARGET_POSE, self._on_target, POSE_QOS)
         self.create_subscription(DiagnosticArray, DIAGNOSTICS, self._on_diagnostics,
                                  DIAGNOSTICS_QOS)  # fmt: skip
@@ -100,7 +123,24 @@ class ViewerNode(Node):
         self.hold_client = self.create_client(Trigger, f'/{self.servo}/hold')
         scene.on_target, scene.on_joint_goal, scene.on_hold = (
             self.publish_target, self.publish_joint_goal, self.hold)
-        self.create_timer(1.0 / draw_hz, scene.draw)
+        self.create_timer(1.0 / draw_hz, self.tick)
+
+    def tick(self) -> None:
+        """The draw timer: take what the streams queued since the last tick, then draw."""
+        for sub, handler, every in self._polled:
+            data = None
+            with sub.handle:
+                while (m := sub.handle.take_message(sub.msg_type, True)) is not None:
+                    data = m[0]
+                    if every:
+                        handler(data)
+            if not every and data is not None:
+                handler(data)
+        self.scene.draw()
+
+    def destroy_node(self) -> None:
+        self.streams.destroy_node()
+        super().destroy_node()
 
     # -- in --------------------------------------------------------------------------------
     def _joint_state(self, data: bytes):
@@ -138,7 +178,12 @@ class ViewerNode(Node):
             self.scene.set_reference(js[0])
 
     def _on_error(self, data: bytes) -> None:
-        # the effort (the commanded torque) is not on the fast path: the complete reader
+        # the stamp from the fast reader; a sample the plots would drop (closer than their
+        # resolution to the last one kept) costs no more. The effort (the commanded torque)
+        # is not on the fast path: the complete reader for the samples kept
+        js = self._joint_state(data)
+        if js is not None and 0 <= js[3] - self._error_t < self._min_dt:
+            return  # as TimeWindow.add would
         try:
             msg = deserialize_message(data, JointState)
             order = [list(msg.name).index(n) for n in self._names]
@@ -149,7 +194,8 @@ class ViewerNode(Node):
                                    throttle_duration_sec=5.0)  # fmt: skip
             return
         self.received['error'] += 1
-        self.scene.add_observation(_seconds(msg.header.stamp), e, tau)
+        self._error_t = js[3] if js is not None else _seconds(msg.header.stamp)
+        self.scene.add_observation(self._error_t, e, tau)
 
     def _on_target(self, msg) -> None:
         p, o = msg.pose.position, msg.pose.orientation

@@ -35,11 +35,12 @@ from puma560_dynamics.parameters import MAX_TORQUE
 from puma560_dynamics.rotations import quat_from_matrix
 from puma560_dynamics.tool_kinematics import ToolKinematics
 
-__all__ = ['ViewerScene', 'PLOT_SPAN_S', 'xyzw_to_wxyz', 'wxyz_to_xyzw']
+__all__ = ['ViewerScene', 'PLOT_SPAN_S', 'xyzw_to_wxyz', 'wxyz_to_xyzw', 'orientation_setter']
 
 PLOT_SPAN_S = 5.0  # the plots' window [s]
 COLORS = ('#e6194b', '#3cb44b', '#4363d8', '#f58231', '#911eb4', '#42d4f4')
 GHOST_RGBA = (0.25, 0.55, 1.0, 0.35)
+GIZMO_PERIOD_S = 0.1  # the gizmo follows the moving tool frame at <= 10 Hz
 
 
 def _series(name: str) -> list[dict]:
@@ -51,12 +52,43 @@ def _quat_wxyz(R: np.ndarray) -> np.ndarray:
     return xyzw_to_wxyz(quat_from_matrix(R))
 
 
-def _qmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Hamilton product of quaternions w x y z."""
+def _qmul(a, b) -> tuple[float, float, float, float]:
+    """Hamilton product of quaternions w x y z (floats: numpy costs more on 4 numbers)."""
     aw, ax, ay, az = a
     bw, bx, by, bz = b
-    return np.array([aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
-                     aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw])
+    return (aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw)
+
+
+def orientation_setter(handle) -> Callable:
+    """
+    ``set(wxyz)``: ``handle.wxyz = wxyz`` for a scene node of the pinned viser (1.1) by its
+    own message, without the public setter's per-assignment cast and ``np.allclose`` (0.1 ms
+    each, seven times the message itself; the arm sends twelve per draw, the caller has
+    checked the change already). Any other handle (another viser, a test's stand-in): the
+    public setter. A removed node is left alone, as the public setter refuses it.
+    """
+    impl = getattr(handle, '_impl', None)
+    queue = getattr(getattr(impl, 'api', None), '_queue_scene_message', None)
+    try:
+        from viser._messages import SetOrientationMessage
+    except ImportError:
+        SetOrientationMessage = None
+    if queue is None or SetOrientationMessage is None or not hasattr(impl, 'removed'):
+
+        def public(wxyz) -> None:
+            handle.wxyz = wxyz
+
+        return public
+    current, name = impl.wxyz, impl.name
+
+    def direct(wxyz) -> None:
+        if not impl.removed:
+            current[:] = wxyz
+            queue(SetOrientationMessage(name, wxyz))
+
+    direct.direct = True
+    return direct
 
 
 class ArmModel:
@@ -74,7 +106,7 @@ class ArmModel:
         self.root = scene.add_frame(root, show_axes=False)
         paths = {urdf.base_link: root}
         pending = list(urdf.robot.joints)
-        self._joints = []  # (index in joint_names or -1, frame handle, origin wxyz, axis)
+        self._joints = []  # (index in joint_names, orientation setter, origin wxyz, axis)
         names = list(JOINT_NAMES)
         while pending:
             joint = next((j for j in pending if j.parent in paths), None)
@@ -88,8 +120,9 @@ class ArmModel:
                                      wxyz=tuple(q0))  # fmt: skip
             if joint.type in ('revolute', 'continuous') and joint.name in names:
                 axis = np.asarray(joint.axis if joint.axis is not None else (1.0, 0, 0), float)
-                self._joints.append((names.index(joint.name), handle, q0,
-                                     axis / np.linalg.norm(axis)))  # fmt: skip
+                self._joints.append((names.index(joint.name), orientation_setter(handle),
+                                     tuple(float(x) for x in q0),
+                                     tuple(float(x) for x in axis / np.linalg.norm(axis))))
         graph = urdf.scene.graph
         self._meshes = []
         for geom, mesh in urdf.scene.geometry.items():
@@ -110,13 +143,16 @@ class ArmModel:
         """Pose the arm at q (6,) [rad]; nothing is sent unless a joint moved by more than
         ``resolution`` [rad] since the last pose sent (0.1 mm at the PUMA's reach: an arm at
         rest costs the page nothing). True if sent."""
-        q = np.asarray(q, dtype=float)
-        if self._last is not None and np.max(np.abs(q - self._last)) <= resolution:
+        q = [float(x) for x in q]
+        last = self._last
+        if last is not None and max(abs(a - b) for a, b in zip(q, last, strict=True)) <= resolution:
             return False
-        self._last = q.copy()
-        for k, handle, q0, axis in self._joints:
-            h = 0.5 * q[k]
-            handle.wxyz = tuple(_qmul(q0, np.array([math.cos(h), *(math.sin(h) * axis)])))
+        self._last = q
+        # only the joints that moved (viser checks and queues each assignment: ~0.1 ms)
+        for k, set_wxyz, q0, axis in self._joints:
+            if last is None or abs(q[k] - last[k]) > resolution:
+                h = 0.5 * q[k]
+                set_wxyz(_qmul(q0, (math.cos(h), *(math.sin(h) * a for a in axis))))
         return True
 
     @property
@@ -160,7 +196,8 @@ class ViewerScene:
         self.errors = TimeWindow(6, PLOT_SPAN_S, 0.02)
         self.torques = TimeWindow(6, PLOT_SPAN_S, 0.02)
         self.health = HealthTable()
-        self._plots_due = 0.0
+        self._plots_due = self._gizmo_due = 0.0
+        self._gizmo_q = None  # a measured q the gizmo has not been moved to yet
         self._plotted_t = self._plotted_tau = None
         self._trail_t = None
         self.arm = self.ghost = None
@@ -349,10 +386,14 @@ class ViewerScene:
             if arm.show(q):
                 with self._lock:
                     self.trail.add(q_t, self.kin.wrist_centre(q))
-            if self.controls is not None:
-                self.controls.follow(q)
+            self._gizmo_q = q
             if self.first_state_drawn_at is None:
                 self.first_state_drawn_at = now
+        if self.controls is not None and self._gizmo_q is not None and now >= self._gizmo_due:
+            # the gizmo on the tool frame: forward kinematics and two assignments, at most
+            # every GIZMO_PERIOD_S while the arm moves (the last pose always follows)
+            self.controls.follow(self._gizmo_q)
+            self._gizmo_q, self._gizmo_due = None, now + GIZMO_PERIOD_S
         if ghost is not None and ref is not None:
             ghost.show(ref)
         if target is not None:
