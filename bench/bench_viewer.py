@@ -1,18 +1,26 @@
 """
 Does the live view disturb the servo loop? The container layout (arm_sim + servo_node, and
-dynamics_node separate; as ``make view`` runs it) in real time with the shipped
-config/puma560.yaml and the motion of :data:`loopmon.MOTION` (the arm moving), alternately
-without and with the viewer plus a headless Chromium showing its page (ABAB...), measured as
-bench_recorder measures: the servo's own rate and missed periods (/diagnostics), the loop's
-CPU and the viewer's CPU (its process, /proc). The browser (Debian's chromium, software
-WebGL) runs as chromedriver's children: its CPU is in the machine's busy share, not in the
-viewer's.
+dynamics_node separate; as ``make demo`` and ``make view`` run it, our own equations as the
+plant, the shipped config/puma560.yaml) in real time with the motion of
+:data:`loopmon.MOTION` (the arm moving), alternately without and with the viewer plus a
+headless Chromium showing its page (ABAB...). The two runs differ only by those two: the
+same processes, pinned as the demo pins them (:func:`cpu_plan`: the loop's process alone on
+the last CPU, dynamics_node, the monitor, the viewer and the browser on the others), the
+browser not started at all in the baseline.
 
-    .venv/bin/python bench/bench_viewer.py [--rounds 2] [--duration 8]
+Measured as bench_recorder measures: the servo's own rate and missed periods (its
+/diagnostics, read by a monitor that subscribes nothing else), the loop's CPU and the
+viewer's CPU (its process, utime + stime from /proc over the window). The browser (Debian's
+chromium, software WebGL) runs as chromedriver's children: its CPU is in the machine's busy
+share, not in the viewer's. The machine's floor beside it, in the same run: an empty 1 kHz
+rclpy timer alone on the loop's CPU (loopmon.floor 'timer').
 
-One run's numbers on a shared machine: nothing passes or fails on time. Writes
-``bench/out/viewer.json``. ``bench_viewer.py browser URL`` is the browser process it
-starts (it prints READY once the page shows the arm, and stays until SIGINT/SIGTERM).
+    .venv/bin/python bench/bench_viewer.py [--rounds 3] [--duration 8] [--no-pin]
+
+One run's numbers on a shared machine: nothing passes or fails on time. Prints the medians
+of each side and their ratio; writes ``bench/out/viewer.json``. ``bench_viewer.py browser
+URL`` is the browser process it starts (it prints READY once the page shows the arm, and
+stays until SIGINT/SIGTERM).
 """
 
 from __future__ import annotations
@@ -22,6 +30,7 @@ import json
 import os
 import signal
 import socket
+import statistics
 import sys
 import time
 from pathlib import Path
@@ -72,10 +81,28 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+def cpu_plan(pin: bool) -> dict[str, tuple]:
+    """The command prefixes that pin each process as the demo does
+    (:func:`puma560_control.tools.demo.processes.cpu_plan`): 'loop' for the container,
+    'rest' for everything else; empty without ``pin`` or with fewer than two CPUs."""
+    from puma560_control.tools.demo.processes import cpu_plan as demo_plan
+
+    plan = demo_plan(pin)
+    if plan['loop'] is None:
+        return {'loop': (), 'rest': ()}
+    return {k: ('taskset', '-c', ','.join(str(c) for c in v)) for k, v in plan.items()}
+
+
+def _median(runs, key):
+    xs = [m[key] for m in runs if m[key] == m[key]]
+    return float(statistics.median(xs)) if xs else float('nan')
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    ap.add_argument('--rounds', type=int, default=2)
+    ap.add_argument('--rounds', type=int, default=3)
     ap.add_argument('--duration', type=float, default=8.0, help='window per run [s]')
+    ap.add_argument('--no-pin', action='store_true', help="don't pin (the demo pins)")
     args = ap.parse_args(argv)
     if not (os.access(CHROMIUM, os.X_OK) and os.access(CHROMEDRIVER, os.X_OK)):
         print(f'bench_viewer: needs {CHROMIUM} and {CHROMEDRIVER} (apt-get install chromium '
@@ -86,10 +113,18 @@ def main(argv=None) -> int:
 
     env = dict(os.environ)
     logs = OUT / 'viewer_logs'
+    pins = cpu_plan(not args.no_pin)
+    prefix_for = lambda name: pins['loop'] if name == 'container' else pins['rest']  # noqa: E731
     print(machine_line())
-    print(f'ROS_DOMAIN_ID={domain}; {args.rounds} rounds, {args.duration:g} s windows')
+    print(f'ROS_DOMAIN_ID={domain}; {args.rounds} rounds, {args.duration:g} s windows; '
+          + (f'loop process on CPU {pins["loop"][-1]}, the rest on {pins["rest"][-1]}'
+             if pins['loop'] else 'not pinned'))  # fmt: skip
     runs = []
     t0 = time.perf_counter()
+    floor = loopmon.floor('timer', env, 1000.0, prefix=pins['loop'])
+    print(f'  floor: an empty 1 kHz timer alone on the loop CPU: {floor["missed"]} missed, '
+          f'period p99 {floor["dev_p99_pct"]:.0f} % off 1 ms, {floor["cpu_pct"]:.0f} % CPU, '
+          f'machine busy {floor["machine_busy_pct"]:.0f} %', flush=True)  # fmt: skip
     for k in range(args.rounds):
         for on in (False, True):
             tag = f'viewer_{k}_{"on" if on else "off"}'
@@ -112,7 +147,8 @@ def main(argv=None) -> int:
 
             m = loopmon.run_layout(LAYOUT, 1000.0, args.duration, env=env, config=CONFIG,
                                    bin_dir=BIN, logs=logs, tag=tag, extra_processes=extra,
-                                   extra_ready=ready, startup_timeout=180.0)  # fmt: skip
+                                   extra_ready=ready, startup_timeout=180.0,
+                                   prefix_for=prefix_for)  # fmt: skip
             m['viewer'] = on
             runs.append(m)
             cpu = m['cpu_pct'].get('viewer') or 0.0
@@ -132,13 +168,26 @@ def main(argv=None) -> int:
                      '/'.join(f'{m["cpu_pct"].get("viewer") or 0:.1f}' for m in rs)
                      if on else '-',
                      '/'.join(f'{m["machine_busy_pct"]:.0f}' for m in rs)])  # fmt: skip
+    off = [m for m in runs if not m['viewer']]
+    on = [m for m in runs if m['viewer']]
+    med = {side: {k: _median(rs, k) for k in ('servo_rate_hz', 'servo_missed', 'cpu_loop_pct',
+                                             'machine_busy_pct')}
+           for side, rs in (('off', off), ('on', on))}  # fmt: skip
+    viewer_cpu = float(statistics.median([m['cpu_pct'].get('viewer') or 0.0 for m in on]))
+    ratio = med['on']['servo_rate_hz'] / med['off']['servo_rate_hz']
     print()
     print(fmt_table(headers, rows, 'The servo loop without and with the viewer and a browser '
                     '(1 kHz, arm moving; runs alternated)'))
+    print(f'\nmedians: servo {med["off"]["servo_rate_hz"]:.1f} Hz without, '
+          f'{med["on"]["servo_rate_hz"]:.1f} Hz with the viewer and a browser: ratio '
+          f'{ratio:.4f} ({100 * (ratio - 1):+.2f} %; goal within 0.5 %); viewer CPU '
+          f'{viewer_cpu:.1f} % of a core (goal <= 10 %)')  # fmt: skip
     print(f'\n{time.perf_counter() - t0:.0f} s. {machine_line()} (at the end)')
     OUT.mkdir(parents=True, exist_ok=True)
-    (OUT / 'viewer.json').write_text(json.dumps({'runs': runs, 'markdown': fmt_markdown(
-        headers, rows)}, indent=1, default=float))  # fmt: skip
+    (OUT / 'viewer.json').write_text(json.dumps({
+        'runs': runs, 'floor': floor, 'medians': med, 'ratio': ratio, 'viewer_cpu_pct':
+        viewer_cpu, 'pinned': bool(pins['loop']), 'markdown': fmt_markdown(headers, rows)},
+        indent=1, default=float))  # fmt: skip
     print(f'Wrote {OUT / "viewer.json"}')
     return 0
 

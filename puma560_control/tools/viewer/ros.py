@@ -13,8 +13,8 @@ gizmo release) and ``joint_trajectory`` (send, and hold without the servo's hold
 
 The three 250 Hz streams are not on the executor: their subscriptions belong to a second
 node, ``<name>_streams``, which no executor spins, and the draw timer drains their queues
-(``take``) at ``draw_hz``: one wake-up per draw instead of 750 callbacks a second (the
-viewer's CPU with a browser connected fell from 19 % to a few % of a core, docs/VISUALIZE.md).
+(``take``) at ``draw_hz``: one wake-up per draw instead of 750 callbacks a second
+(docs/VISUALIZE.md, "Cost").
 The state and the reference keep the newest message (depth 1); the error keeps its queue
 (depth 16, best effort), of which the plots take one sample per ``TimeWindow.min_dt``.
 """
