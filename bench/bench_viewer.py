@@ -15,7 +15,7 @@ chromium, software WebGL) runs as chromedriver's children: its CPU is in the mac
 share, not in the viewer's. The machine's floor beside it, in the same run: an empty 1 kHz
 rclpy timer alone on the loop's CPU (loopmon.floor 'timer').
 
-    .venv/bin/python bench/bench_viewer.py [--rounds 3] [--duration 8] [--no-pin]
+    .venv/bin/python bench/bench_viewer.py [--rounds 3] [--duration 8] [--no-pin] [--no-browser]
 
 One run's numbers on a shared machine: nothing passes or fails on time. Prints the medians
 of each side and their ratio; writes ``bench/out/viewer.json``. ``bench_viewer.py browser
@@ -103,6 +103,8 @@ def main(argv=None) -> int:
     ap.add_argument('--rounds', type=int, default=3)
     ap.add_argument('--duration', type=float, default=8.0, help='window per run [s]')
     ap.add_argument('--no-pin', action='store_true', help="don't pin (the demo pins)")
+    ap.add_argument('--no-browser', action='store_true',
+                    help='the viewer alone, no browser on its page (which of the two costs)')
     args = ap.parse_args(argv)
     if not (os.access(CHROMIUM, os.X_OK) and os.access(CHROMEDRIVER, os.X_OK)):
         print(f'bench_viewer: needs {CHROMIUM} and {CHROMEDRIVER} (apt-get install chromium '
@@ -135,15 +137,18 @@ def main(argv=None) -> int:
                                      str(port)]),
                          ('browser', [sys.executable, __file__, 'browser',
                                       f'http://127.0.0.1:{port}'])]  # fmt: skip
-                log = logs / f'{tag}_browser.log'
+                if args.no_browser:
+                    extra = extra[:1]
+                log, word = ((logs / f'{tag}_viewer.log', 'live view at') if args.no_browser
+                             else (logs / f'{tag}_browser.log', 'READY'))  # fmt: skip
 
-                def ready(log=log):
+                def ready(log=log, word=word):
                     deadline = time.monotonic() + PAGE_TIMEOUT_S
                     while time.monotonic() < deadline:
-                        if log.exists() and 'READY' in log.read_text(errors='replace'):
+                        if log.exists() and word in log.read_text(errors='replace'):
                             return
                         time.sleep(0.5)
-                    raise RuntimeError(f'the browser did not show the page ({log})')
+                    raise RuntimeError(f'no {word!r} in {log}')
 
             m = loopmon.run_layout(LAYOUT, 1000.0, args.duration, env=env, config=CONFIG,
                                    bin_dir=BIN, logs=logs, tag=tag, extra_processes=extra,
@@ -156,8 +161,9 @@ def main(argv=None) -> int:
                   f'missed {m["servo_missed"]:.0f}, loop CPU {m["cpu_loop_pct"]:.0f} %'
                   + (f', viewer CPU {cpu:.1f} %' if on else '')
                   + f', machine busy {m["machine_busy_pct"]:.0f} %', flush=True)  # fmt: skip
-    headers = ['viewer + browser', 'servo Hz (runs)', 'missed (runs)', 'loop CPU %',
-               'viewer CPU %', 'machine busy %']  # fmt: skip
+    what = 'the viewer alone' if args.no_browser else 'the viewer and a browser'
+    headers = ['viewer alone' if args.no_browser else 'viewer + browser', 'servo Hz (runs)',
+               'missed (runs)', 'loop CPU %', 'viewer CPU %', 'machine busy %']  # fmt: skip
     rows = []
     for on in (False, True):
         rs = [m for m in runs if m['viewer'] == on]
@@ -176,17 +182,18 @@ def main(argv=None) -> int:
     viewer_cpu = float(statistics.median([m['cpu_pct'].get('viewer') or 0.0 for m in on]))
     ratio = med['on']['servo_rate_hz'] / med['off']['servo_rate_hz']
     print()
-    print(fmt_table(headers, rows, 'The servo loop without and with the viewer and a browser '
-                    '(1 kHz, arm moving; runs alternated)'))
+    print(fmt_table(headers, rows, f'The servo loop without and with {what} (1 kHz, arm '
+                    'moving; runs alternated)'))
     print(f'\nmedians: servo {med["off"]["servo_rate_hz"]:.1f} Hz without, '
-          f'{med["on"]["servo_rate_hz"]:.1f} Hz with the viewer and a browser: ratio '
+          f'{med["on"]["servo_rate_hz"]:.1f} Hz with {what}: ratio '
           f'{ratio:.4f} ({100 * (ratio - 1):+.2f} %; goal within 0.5 %); viewer CPU '
           f'{viewer_cpu:.1f} % of a core (goal <= 10 %)')  # fmt: skip
     print(f'\n{time.perf_counter() - t0:.0f} s. {machine_line()} (at the end)')
     OUT.mkdir(parents=True, exist_ok=True)
     (OUT / 'viewer.json').write_text(json.dumps({
         'runs': runs, 'floor': floor, 'medians': med, 'ratio': ratio, 'viewer_cpu_pct':
-        viewer_cpu, 'pinned': bool(pins['loop']), 'markdown': fmt_markdown(headers, rows)},
+        viewer_cpu, 'pinned': bool(pins['loop']),
+        'browser': not args.no_browser, 'markdown': fmt_markdown(headers, rows)},
         indent=1, default=float))  # fmt: skip
     print(f'Wrote {OUT / "viewer.json"}')
     return 0
