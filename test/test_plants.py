@@ -65,3 +65,30 @@ def test_bad_choices_name_the_field():
         make_plant('mujoco', PlantConfig(params=plant_parameters(4, 50.0)),
                    what='arm_sim.plant')  # fmt: skip
     assert PLANTS == ('explicit', 'mujoco')
+
+
+@pytest.mark.parametrize('kind', PLANTS)
+def test_the_command_is_checked_and_saturated_as_numpy_would(kind):
+    """Plant.command / the plants' step (compiled, sim.plant_kernels) give np.clip's torque
+    to the bit, within and beyond Table 7's limits, and refuse a command that is not six
+    finite values with tau_cmd's name; a step never runs on a bad command."""
+    plant = make_plant(kind, PlantConfig(), q0=Q0)
+    rng = np.random.default_rng(11)
+    m = plant.config.max_torque
+    for _ in range(200):
+        u = rng.uniform(-2.0, 2.0, 6) * m * rng.choice([0.1, 1.0, 3.0])
+        u[rng.integers(6)] = rng.choice([0.0, -0.0, m[0], -m[0]])
+        np.testing.assert_array_equal(plant.command(u), np.clip(u, -m, m))
+        np.testing.assert_array_equal(plant.command(list(u)), np.clip(u, -m, m))
+    q = plant.q
+    for bad, match in (([1.0] * 5, 'tau_cmd needs 6 values'),
+                       ([0, 0, np.nan, 0, 0, 0], 'tau_cmd must be finite'),
+                       ([0, 0, 0, 0, 0, -np.inf], 'tau_cmd must be finite')):  # fmt: skip
+        with pytest.raises(ValueError, match=match):
+            plant.step(bad, 1e-3)
+    for dt in (0.0, -1e-3, np.nan, np.inf):
+        with pytest.raises(ValueError, match='dt must be > 0'):
+            plant.step(np.zeros(6), dt)
+    np.testing.assert_array_equal(plant.q, q)
+    plant.step(np.full(6, 1e6), 1e-3)
+    np.testing.assert_array_equal(plant.applied, m)

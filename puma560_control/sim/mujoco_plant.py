@@ -41,6 +41,7 @@ import numpy as np
 
 from puma560_control.sim import mujoco_friction
 from puma560_control.sim.plant import Actuated, PlantConfig, _vec6
+from puma560_control.sim.plant_kernels import all_finite
 from puma560_dynamics.friction import friction_torque
 from puma560_dynamics.mjcf import mjcf_xml
 from puma560_dynamics.parameters import Parameters, make_consistent
@@ -145,8 +146,8 @@ class MujocoPlant(Actuated):
         steps. Friction: with ``friction_per_stage`` (the default) MuJoCo's passive-force
         callback adds it at every stage of every step, exactly as the explicit plant's RK4
         does; otherwise it is a joint force held over each MuJoCo step."""
-        tau = self.saturate(_vec6(tau_cmd, 'tau_cmd', nonneg=False))
-        if not np.isfinite(dt) or dt <= 0:
+        tau = self.command(tau_cmd)
+        if not (dt > 0 and math.isfinite(dt)):
             raise ValueError(f'dt must be > 0, got {dt}')
         m, d, c = self.mj_model, self.mj_data, self.config
         h = dt / c.substeps
@@ -173,9 +174,7 @@ class MujocoPlant(Actuated):
                     self._qfrc_applied[:] = tau - friction_torque(
                         self._qvel, c.coulomb, c.viscous, c.stiction_velocity)  # fmt: skip
                 mujoco.mj_step(m, d)
-        # One sum for both checks: it is finite exactly when every entry is (short of a
-        # state near 1e308, which has diverged anyway).
-        if not math.isfinite(self._qpos.sum() + self._qvel.sum()):
+        if not all_finite(self._qpos, self._qvel):
             raise ValueError(f'the MuJoCo plant diverged at t = {self.time:.6f} s')
         self.applied = tau
         self.time += dt

@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from puma560_control.sim.plant_kernels import saturate_into
 from puma560_dynamics import MEASURED, ExplicitModel, Parameters, forward_dynamics
 from puma560_dynamics.forward import ExplicitIntegrator
 from puma560_dynamics.friction import (
@@ -82,6 +83,16 @@ class Actuated:
 
     config: PlantConfig
 
+    def command(self, tau_cmd) -> np.ndarray:
+        """The motor torque of a command tau_cmd [N m]: checked (6 finite values, else
+        ValueError naming ``tau_cmd``) and saturated (:meth:`saturate`), in one compiled call
+        per period (:func:`plant_kernels.saturate_into`)."""
+        a = np.asarray(tau_cmd, dtype=float)
+        out = np.empty(6)
+        if a.shape != (6,) or not saturate_into(a, self.config.max_torque, out):
+            _vec6(a, 'tau_cmd', nonneg=False)  # raises with the reason
+        return out
+
     def saturate(self, tau) -> np.ndarray:
         """Command clipped to the actuator limits (Table 7 maximum torque)."""
         m = self.config.max_torque
@@ -122,8 +133,8 @@ class Plant(Actuated):
     def step(self, tau_cmd, dt: float) -> None:
         """Advance by dt [s] with the command held (zero-order hold): ``substeps`` RK4
         steps of :meth:`accel`, compiled in one call (:class:`ExplicitIntegrator`)."""
-        tau = self.saturate(_vec6(tau_cmd, 'tau_cmd', nonneg=False))
-        if not np.isfinite(dt) or dt <= 0:
+        tau = self.command(tau_cmd)
+        if not (dt > 0 and math.isfinite(dt)):
             raise ValueError(f'dt must be > 0, got {dt}')
         self.q, self.qd = self._integrator.step(self.q, self.qd, tau, dt, self.config.substeps)
         self.applied = tau
