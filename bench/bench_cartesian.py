@@ -82,11 +82,16 @@ from puma560_control.servo.cartesian_trajectory import (  # noqa: E402
 from puma560_control.servo.servo_core import Log, ServoConfig, ServoCore  # noqa: E402
 from puma560_control.servo.trajectory import PUMA560_LIMITS, TrajectoryPoint, validate_goal  # noqa: E402
 from puma560_control.sim.cartesian_loop import CartesianLoop  # noqa: E402
-from puma560_control.wire import task_terms as task_msg  # noqa: E402
-from puma560_control.wire.contract import TASK_TERMS_BLOCKS, LabelledArrayWire  # noqa: E402
-from puma560_control.wire.terms_msg import DynamicsTerms  # noqa: E402
+from puma560_control.wire.contract import TASK_BLOCKS, LabelledArrayWire  # noqa: E402
+from puma560_control.wire.task_terms import TaskSource  # noqa: E402
+from puma560_control.wire.terms_msg import (  # noqa: E402
+    DynamicsTerms,  # noqa: E402
+    TermsReader,
+    parse,
+    terms_data,
+)
 from puma560_dynamics import ExplicitModel  # noqa: E402
-from puma560_dynamics.operational import task_terms  # noqa: E402
+from puma560_dynamics.operational import DAMPING_ONSET, MAX_DAMPING, task_terms  # noqa: E402
 from puma560_dynamics.parameters import MAX_TORQUE  # noqa: E402
 from puma560_dynamics.rotations import (  # noqa: E402
     exp_so3,
@@ -131,8 +136,10 @@ def timings(rounds: int) -> dict[str, float]:
     T = kin.fk(q)
     A, B, C, g = model.terms(q)
     tt = task_terms(kin, A, q)
-    msg_data = task_msg.pack(tt, 1.0)
-    wire = LabelledArrayWire(TASK_TERMS_BLOCKS)
+    source = TaskSource.of(kin.tool, DAMPING_ONSET, MAX_DAMPING)
+    wire = LabelledArrayWire(TASK_BLOCKS)
+    raw = wire.encode(terms_data(A, B, C, g, q, 1.0, tt, source))
+    reader = TermsReader()
     planner = CartesianPlanner(kin)
     start = joint_to_cartesian(kin, Q0, np.zeros(6), np.zeros(6))
     g_pose = goal(kin)
@@ -145,10 +152,10 @@ def timings(rounds: int) -> dict[str, float]:
         'ik (8 branches)': best_us(lambda: kin.ik(T), n, rounds),
         'model.terms (A, B, C, g)': best_us(lambda: model.terms(q), n, rounds),
         'dynamics_node: task_terms': best_us(lambda: task_terms(kin, A, q), n // 4, rounds),
-        'dynamics_node: pack + encode task_terms': best_us(
-            lambda: wire.encode(task_msg.pack(tt, 1.0)), n // 4, rounds),
-        'servo: task_terms unpack + checks': best_us(
-            lambda: task_msg.unpack(msg_data, task_msg.layout()), n // 4, rounds),
+        'dynamics_node: pack + encode dynamics_terms with the task blocks': best_us(
+            lambda: wire.encode(terms_data(A, B, C, g, q, 1.0, tt, source)), n // 4, rounds),
+        'servo: dynamics_terms with the task blocks, read + checks': best_us(
+            lambda: parse(reader.read(raw)), n // 4, rounds),
         'plan + path check (2 s motion)': best_us(lambda: planner.plan(g_pose, 0.0, start, Q0),
                                                   5, rounds),
     }

@@ -36,7 +36,7 @@ dynamics_node:
     state_qos: best_effort           # best_effort | reliable
     state_timeout_s: 0.5             # no valid state this long: a restarted stream is taken
     diagnostics_period_s: 1.0        # [s]
-    task_terms: true                 # also publish task_terms (operational space, same stamp)
+    task_terms: true                 # task blocks in dynamics_terms when the servo asks
     tool_offset: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]   # tool in frame 6: x y z [m], qx qy qz qw
     damping_onset: [0.17364817766693033, 0.2, 0.1]    # wrist |sin q5| (10 deg), elbow, shoulder [m]
     max_damping: 0.1                 # delta at a singularity [-]
@@ -92,7 +92,10 @@ servo_node:
     max_replans: 4
     target_frames: [base_link]
     quaternion_tolerance: 0.001
-    task_terms_on_demand: true       # task_terms subscribed from the first Cartesian target
+    task_terms_on_demand: true       # task blocks requested while a Cartesian target is on
+    planning: auto                   # targets planned in a thread (inline with use_sim_time)
+    plan_lead_s: 0.02                # [s] from a target's arrival to its plan's first period
+    plan_inline_points: 4            # joint goals up to this size planned in the callback
     tool_offset: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]   # as dynamics_node's
     thread_priority: 0
     cpu_affinity: []

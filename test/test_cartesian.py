@@ -37,9 +37,16 @@ from puma560_control.servo.trajectory import (
     TrajectoryPoint,
     validate_goal,
 )
-from puma560_control.wire.task_terms import SIZE, layout, pack, unpack
+from puma560_control.wire.task_terms import SIZE, TaskSource, source_mismatch
+from puma560_control.wire.terms_msg import (
+    TASK_LAYOUT,
+    pack_terms,
+    parse,
+    terms_data,
+    unpack_terms,
+)
 from puma560_dynamics import ExplicitModel
-from puma560_dynamics.operational import task_terms
+from puma560_dynamics.operational import DAMPING_ONSET, MAX_DAMPING, task_terms
 from puma560_dynamics.rotations import exp_so3, log_so3, matrix_from_quat, quat_from_matrix
 from puma560_dynamics.tool_kinematics import ToolKinematics
 
@@ -411,41 +418,59 @@ def test_rejected_goals_change_nothing():
     assert c.stats['poses'] == 1 and c.stats['rejected_poses'] == 5
 
 
-# -- task_terms layout ---------------------------------------------------------------------
+# -- the task blocks of dynamics_terms -------------------------------------------------------
+
+SOURCE = TaskSource.of(None, DAMPING_ONSET, MAX_DAMPING)
 
 
-def test_task_terms_pack_unpack():
+def full_data(tt, stamp):
+    A, B, C, g = ExplicitModel('full', 'table_a3').terms(tt.q)
+    return terms_data(A, B, C, g, tt.q, stamp, tt, SOURCE)
+
+
+def test_task_blocks_pack_parse():
+    """The task blocks follow the joint-space ones (TASK_LAYOUT: labelled, strides the
+    running offsets) and come back bit for bit, with the source they were computed for."""
     model = ExplicitModel('full', 'table_a3')
     for q in (Q0, np.zeros(6)):
         tt = task_terms(KIN, model.A(q), q)
-        data = pack(tt, 12.5)
-        assert data.shape == (SIZE,) == (245,)
-        back, stamp = unpack(data, layout())
-        assert stamp == 12.5
+        data = full_data(tt, 12.5)
+        assert data.shape == (175 + SIZE,) == (429,)
+        back = parse(data.copy())
+        assert back.stamp == 12.5
         for name in ('q', 'J', 'Jbar', 'Lambda', 'D', 'E', 'measures'):
-            np.testing.assert_array_equal(getattr(back, name), getattr(tt, name))
-        assert back.damping == tt.damping
-    offsets = [st for _, _, st in layout()]
-    sizes = [sz for _, sz, _ in layout()]
+            np.testing.assert_array_equal(getattr(back.task, name), getattr(tt, name))
+        assert back.task.damping == tt.damping
+        np.testing.assert_array_equal(back.source, SOURCE.values())
+        assert source_mismatch(back.source, SOURCE.values()) is None
+    offsets = [st for _, _, st in TASK_LAYOUT]
+    sizes = [sz for _, sz, _ in TASK_LAYOUT]
     assert offsets == list(np.cumsum([0] + sizes[:-1]))
 
 
+_J, _JBAR, _LAMBDA, _DAMPING = 175, 175 + 36, 175 + 72, 175 + 36 * 3 + 90 + 36 + 3
+
+
 @pytest.mark.parametrize('mutate, words', [
-    (lambda d: d[:-1], 'expected 245'),
-    (lambda d: np.where(np.arange(SIZE) == 10, np.nan, d), 'J contains NaN'),
-    (lambda d: np.where(np.arange(SIZE) == 80, d + 1.0, d), 'Lambda is not symmetric'),
-    (lambda d: np.where(np.arange(SIZE) == SIZE - 1, -1.0, d), 'damping'),
-    (lambda d: np.where(np.arange(SIZE) == 50, d + 0.1, d), 'J Jbar'),
+    (lambda d: d[:-1], 'expected 175 or 429'),
+    (lambda d: np.where(np.arange(429) == _J + 10, np.nan, d), 'J contains NaN'),
+    (lambda d: np.where(np.arange(429) == _LAMBDA + 1, d + 1.0, d), 'Lambda is not symmetric'),
+    (lambda d: np.where(np.arange(429) == _DAMPING, -1.0, d), 'damping'),
+    (lambda d: np.where(np.arange(429) == _JBAR + 2, d + 0.1, d), 'J Jbar'),
+    (lambda d: np.where(np.arange(429) == 428, np.nan, d), 'source'),
 ])  # fmt: skip
-def test_task_terms_unpack_rejects(mutate, words):
+def test_task_blocks_rejected(mutate, words):
     tt = task_terms(KIN, ExplicitModel('full', 'table_a3').A(Q0), Q0)
     with pytest.raises(ValueError, match=words):
-        unpack(mutate(pack(tt, 1.0)))
+        parse(mutate(full_data(tt, 1.0)))
 
 
-def test_task_terms_unpack_rejects_layout():
+def test_task_blocks_layout_and_source_checked():
     tt = task_terms(KIN, ExplicitModel('full', 'table_a3').A(Q0), Q0)
-    dims = layout()
-    dims[1] = ('q', 6, 2)
+    A, B, C, g = ExplicitModel('full', 'table_a3').terms(Q0)
+    msg = pack_terms(A, B, C, g, Q0, 1.0, tt, SOURCE)
+    msg.layout.dim[8].stride = 2
     with pytest.raises(ValueError, match='unexpected layout'):
-        unpack(pack(tt, 1.0), dims)
+        unpack_terms(msg)
+    other = TaskSource.of(None, DAMPING_ONSET, 0.5 * MAX_DAMPING).values()
+    assert 'damping schedule' in source_mismatch(other, SOURCE.values())

@@ -321,7 +321,7 @@ def test_near_the_wrist_singularity():
 @pytest.mark.parametrize('case, dynamics, words', [
     ('task terms off', {'task_terms': False}, 'task_terms stale (none received)'),
     ('another tool', {'tool_offset': [0.0, 0.0, 0.1, 0.0, 0.0, 0.0, 1.0]},
-     'task_terms rejected: J differs from the Jacobian'),
+     'task_terms rejected: computed for another tool frame'),
 ])  # fmt: skip
 def test_task_terms_missing_or_mismatched(case, dynamics, words):
     """No task_terms, or task terms for another tool offset (rejected): the servo evaluates

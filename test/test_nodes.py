@@ -148,7 +148,7 @@ def test_terms_message_rejects_bad_layout():
     with pytest.raises(ValueError, match='unexpected layout'):
         unpack_terms(msg)
     short = Float64MultiArray(layout=_corrupt(lambda a: None).layout, data=[0.0] * 10)
-    with pytest.raises(ValueError, match='expected 175 values'):
+    with pytest.raises(ValueError, match='expected 175 or 429 values'):
         unpack_terms(short)
 
 
@@ -266,48 +266,54 @@ def test_payload_announced_at_run_time_reaches_both_models():
 
 
 def test_task_terms_message_and_in_process_link(context):
-    """dynamics_node's task_terms: the labelled layout of task_terms.py, the terms of the
-    same explicit model's A at the same q and stamp as its dynamics_terms; and in one
-    process (container.wire) both go to the servo by one direct call."""
+    """The task blocks ride in dynamics_terms (layout terms_msg.TASK_LAYOUT) once the servo
+    requests them: the terms of the same explicit model's A at the same q and stamp, read by
+    the servo's fast path; in one process (container.wire) they go by one direct call."""
     import time
 
+    from rclpy.experimental import EventsExecutor
+    from rclpy.serialization import deserialize_message
+
     from puma560_control.composition import container
-    from puma560_control.wire import task_terms
-    from puma560_control.wire.contract import TASK_TERMS_BLOCKS, blocks_layout
+    from puma560_control.wire.terms_msg import TASK_LAYOUT, TermsReader, unpack_terms
     from puma560_dynamics.operational import task_terms as compute_task_terms
     from puma560_dynamics.tool_kinematics import ToolKinematics
 
-    assert blocks_layout(TASK_TERMS_BLOCKS) == task_terms.layout()
     dyn = dynamics_node.DynamicsNode(context=context)
     servo = servo_node.ServoNode(context=context, parameter_overrides=[
-        Parameter('task_terms_on_demand', value=False)])  # subscribed from the start
+        Parameter('task_terms_on_demand', value=False)])  # requested from the start
+    ex = EventsExecutor(context=context)
     try:
+        ex.add_node(dyn)
+        ex.add_node(servo)
+        deadline = time.monotonic() + 10.0  # the latched task_terms_request arrives
+        while not dyn.task_requested and time.monotonic() < deadline:
+            ex.spin_once(timeout_sec=0.05)
+        assert dyn.task_requested
         sent = []
-        deadline = time.monotonic() + 10.0  # task terms go out only while subscribed
-        while dyn.task_pub.get_subscription_count() == 0 and time.monotonic() < deadline:
-            time.sleep(0.01)
-        dyn.task_pub.publish = sent.append  # the topic path: what would go out
+        dyn.pub.publish = sent.append  # the topic path: what would go out
         q = np.deg2rad([10.0, -40.0, 70.0, 5.0, 30.0, -5.0])
         dyn.on_state_in_process(q, np.zeros(6), 2_000_000_000)
-        assert len(sent) == 1
-        from rclpy.serialization import deserialize_message
-
+        assert len(sent) == 1  # one message: the terms and the task blocks
         msg = deserialize_message(sent[0], Float64MultiArray)
-        dims = [(d.label, d.size, d.stride) for d in msg.layout.dim]
-        tt, stamp = task_terms.unpack(msg.data, dims, msg.layout.data_offset)
-        assert stamp == 2.0
+        assert [(d.label, d.size, d.stride) for d in msg.layout.dim] == TASK_LAYOUT
+        got = unpack_terms(msg)
+        assert got.stamp == 2.0
         want = compute_task_terms(ToolKinematics(), ExplicitModel('full', 'table_a3').A(q), q)
         for name in ('q', 'J', 'Jbar', 'Lambda', 'D', 'E', 'measures'):
-            np.testing.assert_array_equal(getattr(tt, name), getattr(want, name))
-        assert servo.core.accept_task_terms(msg) and servo.core.task_stamp == 2.0
+            np.testing.assert_array_equal(getattr(got.task, name), getattr(want, name))
+        data = TermsReader().read(sent[0])  # the servo's fast path reads the same values
+        np.testing.assert_array_equal(data, np.asarray(msg.data))
+        assert servo.core.accept_terms_data(data) and servo.core.task_stamp == 2.0
 
         container.wire([dyn, servo])  # the in-process link: no subscription, a direct call
-        assert servo.terms_sub is None and servo.task_sub is None
+        assert servo.terms_sub is None
         dyn.on_state_in_process(q, np.zeros(6), 2_004_000_000)
         assert servo.core.terms.stamp == servo.core.task_stamp == 2.004
         np.testing.assert_array_equal(servo.core.task.Lambda, want.Lambda)
-        assert len(sent) == 1  # nobody subscribes task_terms now: not published
+        np.testing.assert_array_equal(servo.core.terms.source, servo.core.terms_policy.source)
     finally:
+        ex.shutdown()
         servo.destroy_node()
         dyn.destroy_node()
 
@@ -321,12 +327,12 @@ def test_task_terms_only_from_the_first_cartesian_target(context):
     dyn = dynamics_node.DynamicsNode(context=context)
     servo = servo_node.ServoNode(context=context)
     try:
-        assert servo.task_sub is None and not servo.wants_task_terms()
+        assert not servo.wants_task_terms() and not dyn.task_requested
         container.wire([dyn, servo])
         q = np.deg2rad([0.0, -30.0, 60.0, 0.0, 45.0, 0.0])
         dyn.on_state_in_process(q, np.zeros(6), 1_000_000_000)
         assert servo.core.terms is not None and servo.core.terms.task is None
-        servo.cartesian_used = True  # what an accepted target does (test_cartesian_nodes)
+        servo.task_always = True  # as if a Cartesian target were active
         dyn.on_state_in_process(q, np.zeros(6), 1_004_000_000)
         assert servo.core.terms.task is not None and servo.core.task_stamp == 1.004
     finally:

@@ -14,7 +14,6 @@ D/A step where a rounding boundary lies between them (it does for none of the st
 """
 
 import math
-from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -26,10 +25,10 @@ from puma560_control.servo.dac import DAC
 from puma560_control.servo.servo_core import Log, ServoConfig, ServoCore
 from puma560_control.servo.trajectory import PUMA560_LIMITS, Trajectory
 from puma560_control.wire import task_terms as task_msg
-from puma560_control.wire.terms_msg import DynamicsTerms
+from puma560_control.wire.terms_msg import TASK_LAYOUT, DynamicsTerms, pack_terms
 from puma560_dynamics import ExplicitModel
 from puma560_dynamics.friction import STICTION_VELOCITY, VISCOUS_FRICTION
-from puma560_dynamics.operational import task_terms
+from puma560_dynamics.operational import DAMPING_ONSET, MAX_DAMPING, task_terms
 from puma560_dynamics.parameters import BREAKAWAY_TORQUE
 from puma560_dynamics.rotations import exp_so3, quat_from_matrix
 from puma560_dynamics.tool_kinematics import ToolKinematics
@@ -63,9 +62,14 @@ def state(core, t, q=Q0, qd=(0.0,) * 6):
 
 
 def terms_at(q, t, kin=None, **kw):
+    """Terms with task terms at q, stamped t, carrying the source they were computed for
+    (the tool of ``kin``, the damping schedule of ``kw``)."""
+    kin = kin or ToolKinematics()
     A, B, C, g = MODEL.terms(q)
-    return DynamicsTerms(t, np.array(q), A, B, C, g, task_terms(kin or ToolKinematics(), A,
-                                                                q, **kw))  # fmt: skip
+    source = task_msg.TaskSource.of(kin.tool, kw.get('onset', DAMPING_ONSET),
+                                    kw.get('max_damping', MAX_DAMPING))  # fmt: skip
+    return DynamicsTerms(t, np.array(q), A, B, C, g, task_terms(kin, A, q, **kw),
+                         source.values())  # fmt: skip
 
 
 ROT = (0.0, 0.0, math.radians(30.0))
@@ -132,37 +136,50 @@ def test_core_period_with_a_cartesian_reference():
     assert core.stats['cartesian_periods'] == 1 and core.stats['task_local_evaluations'] == 0
 
 
-def msg_of(tt, stamp, dims=None):
-    data = task_msg.pack(tt, stamp)
-    layout = SimpleNamespace(dim=[SimpleNamespace(label=lb, size=sz, stride=st)
-                                  for lb, sz, st in (dims or task_msg.layout())],
-                             data_offset=0)  # fmt: skip
-    return SimpleNamespace(layout=layout, data=data)
+def msg_of(terms, dims=None, kin=None, **kw):
+    """The dynamics_terms message of ``terms`` with its task blocks, computed for the tool of
+    ``kin`` and the damping schedule of ``kw`` (another ``dims``: a relabelled layout)."""
+    kin = kin or ToolKinematics()
+    source = task_msg.TaskSource.of(kin.tool, kw.get('onset', DAMPING_ONSET),
+                                    kw.get('max_damping', MAX_DAMPING))  # fmt: skip
+    msg = pack_terms(terms.A, terms.B, terms.C, terms.g, terms.q, terms.stamp, terms.task,
+                     source)  # fmt: skip
+    if dims is not None:
+        for d, (lb, sz, st) in zip(msg.layout.dim, dims, strict=True):
+            d.label, d.size, d.stride = lb, sz, st
+    return msg
 
 
-@pytest.mark.parametrize('make, words', [
-    (lambda: msg_of(terms_at(Q0, 1.0).task, 1.0, [('q', 6, 0)] + task_msg.layout()[1:]),
-     'unexpected layout'),
-    (lambda: msg_of(terms_at(Q0, 1.0, kin=ToolKinematics(tool=np.diag([1.0, 1, 1, 1]) + np.eye(
-        4, k=3) * 0.1)).task, 1.0), 'different tool_offset'),
-    (lambda: msg_of(terms_at(np.deg2rad([0, -30, 60, 0, 8, 0]), 1.0, max_damping=0.2).task,
-                    1.0), 'different damping_onset or max_damping'),
-    (lambda: SimpleNamespace(layout=None, data=[]), 'layout'),
+TOOL = ToolKinematics(tool=np.diag([1.0, 1, 1, 1]) + np.eye(4, k=3) * 0.1)
+
+
+@pytest.mark.parametrize('make, words, counter, what', [
+    (lambda: msg_of(terms_at(Q0, 1.0), [('s', 1, 0)] + TASK_LAYOUT[1:]), 'unexpected layout',
+     'rejected_terms', 'dynamics_terms'),
+    (lambda: msg_of(terms_at(Q0, 1.0, kin=TOOL), kin=TOOL), 'different tool_offset',
+     'rejected_task_terms', 'task_terms'),
+    (lambda: msg_of(terms_at(np.deg2rad([0, -30, 60, 0, 8, 0]), 1.0, max_damping=0.2),
+                    max_damping=0.2), 'different damping_onset or max_damping',
+     'rejected_task_terms', 'task_terms'),
 ])  # fmt: skip
-def test_task_terms_rejected_with_their_reason(make, words):
+def test_task_terms_rejected_with_their_reason(make, words, counter, what):
+    """Task blocks are trusted by what they carry (stamp, tool offset, damping schedule),
+    checked against the servo's own: a mismatch or a bad layout is refused with its
+    reason and replaces nothing."""
     core, logs, _ = make_core()
-    good = terms_at(Q0, 0.5).task
-    assert core.accept_task_terms(msg_of(good, 0.5))
+    good = terms_at(Q0, 0.5)
+    assert core.accept_terms(msg_of(good))
     kept = core.task  # the good terms, as unpacked from their message
     for field in ('q', 'J', 'Jbar', 'Lambda', 'D', 'E', 'measures'):
-        np.testing.assert_array_equal(getattr(kept, field), getattr(good, field), err_msg=field)
-    assert kept.damping == good.damping
-    assert not core.accept_task_terms(make())
+        np.testing.assert_array_equal(getattr(kept, field), getattr(good.task, field),
+                                      err_msg=field)  # fmt: skip
+    assert kept.damping == good.task.damping
+    assert not core.accept_terms(make())
     assert core.task is kept  # the rejected message replaced nothing
     assert core.task_stamp == 0.5
-    assert core.stats['rejected_task_terms'] == 1
-    assert words in core.rejections.last_reason['task_terms']
-    assert any(lv == 'warn' and 'task_terms rejected' in m for lv, m in logs)
+    assert core.stats[counter] == 1
+    assert words in core.rejections.last_reason[what]
+    assert any(lv == 'warn' and f'{what} rejected' in m for lv, m in logs)
 
 
 def test_stale_task_terms_are_evaluated_locally_and_logged_once():
@@ -194,7 +211,8 @@ def test_absurd_task_terms_never_give_a_nonfinite_command():
     core.take_terms(good)
     core.send_pose(target())
     bad = good.task.__class__(**{**good.task.__dict__, 'Lambda': 1e308 * np.eye(6)})
-    assert core.take_terms(DynamicsTerms(0.001, Q0, good.A, good.B, good.C, good.g, bad))
+    assert core.take_terms(DynamicsTerms(0.001, Q0, good.A, good.B, good.C, good.g, bad,
+                                         good.source))
     state(core, 0.001, Q0, np.full(6, 0.1))
     command = core.step()
     assert np.isfinite(command).all()

@@ -8,11 +8,11 @@ their reason. No ROS.
 import dataclasses
 
 import numpy as np
-import pytest
 
 from puma560_control.servo.servo_stats import ServoStats
 from puma560_control.servo.terms_policy import FLAP_S, Freshness, TermsPolicy
 from puma560_control.servo.validation import RejectionLog
+from puma560_control.wire.task_terms import TaskSource
 from puma560_control.wire.terms_msg import DynamicsTerms
 from puma560_dynamics import ExplicitModel
 from puma560_dynamics.operational import DAMPING_ONSET, MAX_DAMPING, task_terms
@@ -44,7 +44,8 @@ def received(stamp, q=Q, with_task=False):
     """Terms that are not the local model's at the state's q (another q), to tell them."""
     A, B, C, g = MODEL.terms(q)
     task = task_terms(KIN, A, q, DAMPING_ONSET, MAX_DAMPING) if with_task else None
-    return DynamicsTerms(stamp, q, A, B, C, g, task)
+    source = TaskSource.of(KIN.tool, DAMPING_ONSET, MAX_DAMPING).values() if with_task else None
+    return DynamicsTerms(stamp, q, A, B, C, g, task, source)
 
 
 def test_fresh_terms_are_used_stale_ones_replaced_by_the_local_model():
@@ -113,15 +114,19 @@ def test_bad_terms_are_refused_with_their_reason_and_the_previous_kept():
 
 
 def test_task_terms_of_another_tool_are_refused():
+    """The source the terms carry is compared, not J re-computed: terms marked with another
+    tool are refused, and the same terms marked with the servo's tool are taken."""
     T = np.eye(4)
     T[2, 3] = 0.1  # the configuration node's tool 0.1 m out along z6; the servo has none
     other = ToolKinematics(tool=T)
-    A = MODEL.A(Q)
+    A, B, C, g = MODEL.terms(Q)
+    tt = task_terms(other, A, Q, DAMPING_ONSET, MAX_DAMPING)
     p, _, stats, rejections = policy()
-    with pytest.raises(ValueError, match='different tool_offset'):
-        p.check_task_match(task_terms(other, A, Q, DAMPING_ONSET, MAX_DAMPING))
-    assert not p.take_task(task_terms(other, A, Q, DAMPING_ONSET, MAX_DAMPING), 1.0)
+    theirs = TaskSource.of(T, DAMPING_ONSET, MAX_DAMPING).values()
+    assert not p.take_terms(DynamicsTerms(1.0, Q, A, B, C, g, tt, theirs))
     assert p.task is None and stats['rejected_task_terms'] == 1
     assert 'tool_offset' in rejections.last_reason['task_terms']
-    assert p.take_task(task_terms(KIN, A, Q, DAMPING_ONSET, MAX_DAMPING), 1.0)
+    assert p.terms is not None  # the joint-space terms of the message are still good
+    mine = received(1.0, with_task=True)
+    assert p.take_terms(mine)
     assert p.task_stamp == 1.0 and p.current_task(Q, 1.0) is p.task

@@ -86,6 +86,9 @@ class LockstepLoop:
                                  # task terms from the start: lockstep results do not depend
                                  # on when a late subscription matches
                                  'task_terms_on_demand': False,
+                                 # targets planned in the callback, taken at once: lockstep
+                                 # results do not depend on a thread's timing
+                                 'planning': 'inline',
                                  'diagnostics_period_s': 0.0,
                                  **(servo if isinstance(servo, dict) else {})}  # fmt: skip
             self.logs: list[tuple[str, int, str]] = []  # (node, level, text) from /rosout
@@ -135,8 +138,8 @@ class LockstepLoop:
                 ok = ok and self.servo.cmd_pub.get_subscription_count() >= 1
                 if self.dynamics is not None:
                     ok = ok and self.dynamics.pub.get_subscription_count() >= 1
-                    if self.dynamics.task_pub is not None:
-                        ok = ok and self.dynamics.task_pub.get_subscription_count() >= 1
+                    if self.dynamics.with_task_terms and self.servo.task_always:
+                        ok = ok and self.dynamics.task_requested
             return ok
 
         self.spin_until(matched, wall_timeout)

@@ -20,18 +20,18 @@ Publishes ``dynamics_terms`` (std_msgs/Float64MultiArray, layout in
 :mod:`puma560_control.wire.terms_msg`: the terms with the configuration and the stamp of the
 joint state they were computed at), reliable, depth 1: the servo needs only the newest.
 
-With ``task_terms: true`` (the default) it also publishes, while somebody subscribes
-(the servo does from its first Cartesian target on: joint-space control pays nothing for
-them), at the same rate and with the
-same stamp, ``task_terms`` (std_msgs/Float64MultiArray, labelled blocks of
-:mod:`puma560_control.wire.task_terms`, reliable, depth 1): the configuration-only terms of
-operational-space control of the tool frame (``tool_offset`` in frame 6), computed from the
-same A(q) of the same explicit model (:func:`puma560_dynamics.operational.task_terms`: the
-geometric Jacobian J, the damped Lambda_delta = (J A^-1 J^T + delta^2 N)^-1 with delta^2 from
-``damping_onset`` and ``max_damping``, Jbar = A^-1 J^T Lambda_delta, the quadratic form D,
-E of Jd qd, the singularity measures and delta^2). They are what the servo needs besides
-B, C, g to run Khatib's law at its own rate (docs/OPERATIONAL_SPACE.md); ``tool_offset``,
-``damping_onset`` and ``max_damping`` must equal servo_node's, which checks that they do.
+With ``task_terms: true`` (the default) the same message carries, while the servo asks for
+them (latched std_msgs/Bool ``task_terms_request``: from a Cartesian target's arrival while a
+Cartesian reference is pending or active, or always; joint-space control pays nothing for
+them), the task blocks of :mod:`puma560_control.wire.task_terms`: the configuration-only
+terms of operational-space control of the tool frame (``tool_offset`` in frame 6), computed
+from the same A(q) of the same explicit model (:func:`puma560_dynamics.operational.task_terms`:
+the geometric Jacobian J, the damped Lambda_delta = (J A^-1 J^T + delta^2 N)^-1 with delta^2
+from ``damping_onset`` and ``max_damping``, Jbar = A^-1 J^T Lambda_delta, the quadratic form
+D, E of Jd qd, the singularity measures and delta^2), and the tool offset and damping
+schedule they were computed for. They are what the servo needs besides B, C, g to run
+Khatib's law at its own rate (docs/OPERATIONAL_SPACE.md); ``tool_offset``, ``damping_onset``
+and ``max_damping`` must equal servo_node's, which checks the carried ones against its own.
 
 Triggers (parameter ``trigger``): ``joint_state`` (default) evaluates on the arrival of the
 first joint state whose stamp reaches the next multiple of 1 / ``rate_hz``, so the terms are
@@ -56,7 +56,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Bool, Float64MultiArray
 
 from puma560_control.nodes.node_params import (
     Param,
@@ -74,7 +74,6 @@ from puma560_control.servo.loop_stats import LoopStats
 from puma560_control.servo.model_source import ModelSource, check_constants, payload_from_inertia
 from puma560_control.servo.state_input import Decimator, JointStateInput
 from puma560_control.servo.validation import RejectionLog
-from puma560_control.wire import task_terms as task_msg
 from puma560_control.wire.cdr import read_joint_state
 from puma560_control.wire.contract import (
     BLOCKS,
@@ -89,8 +88,8 @@ from puma560_control.wire.contract import (
     PAYLOAD,
     STREAM_PUB_QOS,
     STREAM_QOS_CHOICES,
-    TASK_TERMS,
-    TASK_TERMS_BLOCKS,
+    TASK_BLOCKS,
+    TASK_TERMS_REQUEST,
     DynamicsTerms,
     JointStateWire,
     LabelledArrayWire,
@@ -98,6 +97,7 @@ from puma560_control.wire.contract import (
     stream_qos,
     terms_data,
 )
+from puma560_control.wire.task_terms import TaskSource
 from puma560_dynamics.operational import DAMPING_ONSET, MAX_DAMPING, task_terms
 from puma560_dynamics.tool_kinematics import ToolKinematics
 
@@ -130,8 +130,9 @@ PARAMS = [
           'stream going backwards is taken as restarted [s]', 'float', positive),
     Param('diagnostics_period_s', 1.0, 'period of the loop statistics on /diagnostics [s]; '
           '0: none', 'float', non_negative),
-    Param('task_terms', True, 'also publish task_terms: the operational-space terms of the '
-          'tool frame (J, Lambda, Jbar, Jd qd terms), same stamp', 'bool'),
+    Param('task_terms', True, 'add the task blocks to dynamics_terms while the servo asks '
+          '(task_terms_request): the operational-space terms of the tool frame (J, Lambda, '
+          'Jbar, Jd qd terms)', 'bool'),
     Param('tool_offset', list(IDENTITY_TOOL), 'tool frame in frame 6: position [m] and '
           'quaternion x y z w (must equal servo_node.tool_offset)', 'floats',
           tool_offset_check),
@@ -156,6 +157,9 @@ class DynamicsNode(Node):
         self.onset = tuple(float(x) for x in p['damping_onset'])
         self.max_damping = p['max_damping']
         self.with_task_terms = p['task_terms']
+        self.task_source = TaskSource.of(self.kin.tool, self.onset, self.max_damping)
+        self._source_values = self.task_source.values()
+        self.task_requested = False  # the latest task_terms_request
         self.task_published = 0
         self.period = 1.0 / p['rate_hz']
         self.state = JointStateInput(p['joint_names'], restart_after_s=p['state_timeout_s'])
@@ -169,10 +173,11 @@ class DynamicsNode(Node):
         self._last_stamp: float | None = None
         self._slow_run, self._slow_warned = 0, False
         self.pub = self.create_publisher(Float64MultiArray, DYNAMICS_TERMS, STREAM_PUB_QOS)
-        self.task_pub = (self.create_publisher(Float64MultiArray, TASK_TERMS, STREAM_PUB_QOS)
-                         if self.with_task_terms else None)  # fmt: skip
         self._terms_wire = LabelledArrayWire(BLOCKS)  # dynamics_terms, serialized once
-        self._task_wire = LabelledArrayWire(TASK_TERMS_BLOCKS)
+        self._task_wire = LabelledArrayWire(TASK_BLOCKS)  # the same, with the task blocks
+        if self.with_task_terms:
+            self.create_subscription(Bool, TASK_TERMS_REQUEST, self._on_task_request,
+                                     LATCHED_QOS)  # fmt: skip
         self.diag_pub = (self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
                          if p['diagnostics_period_s'] > 0 else None)  # fmt: skip
         self.by_state = p['trigger'] == 'joint_state'
@@ -219,6 +224,9 @@ class DynamicsNode(Node):
             self.destroy_subscription(self.state_sub)
             self.state_sub = None
         self.get_logger().info('in process: decimated joint states direct')
+
+    def _on_task_request(self, msg: Bool) -> None:
+        self.task_requested = bool(msg.data)
 
     def _wants_task(self) -> bool:
         return self._listener_wants_task is None or self._listener_wants_task()
@@ -276,19 +284,17 @@ class DynamicsNode(Node):
             return
         q, stamp = self.state.q, self.state.stamp
         A, B, C, g = self.model.terms(q)
-        wanted = (self._wants_task() if self._listener is not None
-                  else self.task_pub is not None and self.task_pub.get_subscription_count() > 0)
+        wanted = self._wants_task() if self._listener is not None else self.task_requested
         task = self._task_terms(A, q) if self.with_task_terms and wanted else None
+        if task is not None:
+            self.task_published += 1
         if self._listener is not None:
-            self._listener(DynamicsTerms(stamp, q, A, B, C, g, task))
+            self._listener(DynamicsTerms(stamp, q, A, B, C, g, task,
+                                         None if task is None else self._source_values))
             if self.pub.get_subscription_count():  # observers only
-                self.pub.publish(self._terms_wire.encode(terms_data(A, B, C, g, q, stamp)))
-            if task is not None and self.task_pub.get_subscription_count():
-                self._publish_task(task, stamp)
+                self._publish(A, B, C, g, q, stamp, task)
         else:
-            self.pub.publish(self._terms_wire.encode(terms_data(A, B, C, g, q, stamp)))
-            if task is not None:
-                self._publish_task(task, stamp)
+            self._publish(A, B, C, g, q, stamp, task)
         self.published += 1
         self.loop.tick(start, time.perf_counter())
 
@@ -299,9 +305,9 @@ class DynamicsNode(Node):
             self.rejections.reject('task_terms', str(exc), '; none published at this state')
             return None
 
-    def _publish_task(self, task, stamp: float) -> None:
-        self.task_pub.publish(self._task_wire.encode(task_msg.pack(task, stamp)))
-        self.task_published += 1
+    def _publish(self, A, B, C, g, q, stamp: float, task) -> None:
+        wire = self._terms_wire if task is None else self._task_wire
+        self.pub.publish(wire.encode(terms_data(A, B, C, g, q, stamp, task, self.task_source)))
 
     def _publish_diagnostics(self) -> None:
         msg = DiagnosticArray()

@@ -102,6 +102,7 @@ QoS: the streams are subscribed as ``state_qos`` says (:func:`contract.stream_qo
 from __future__ import annotations
 
 import sys
+import threading
 import time
 
 import numpy as np
@@ -111,7 +112,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Bool, Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
 from puma560_control.nodes.node_params import (
@@ -136,7 +137,14 @@ from puma560_control.servo.cartesian_trajectory import (
 from puma560_control.servo.control_law import MODES
 from puma560_control.servo.loop_stats import LoopStats
 from puma560_control.servo.model_source import ModelSource, check_constants, payload_from_inertia
-from puma560_control.servo.servo_core import TRACKING, Log, ServoConfig, ServoCore, points_of
+from puma560_control.servo.servo_core import (
+    PLANNING,
+    TRACKING,
+    Log,
+    ServoConfig,
+    ServoCore,
+    points_of,
+)
 from puma560_control.servo.state_input import Decimator
 from puma560_control.wire.cdr import read_joint_state
 from puma560_control.wire.contract import (
@@ -152,19 +160,22 @@ from puma560_control.wire.contract import (
     JOINT_TRAJECTORY,
     LATCHED_QOS,
     PAYLOAD,
+    PLAN_BLOCKS,
     POSE_QOS,
     SERVO_CARTESIAN_ERROR,
     SERVO_ERROR,
     SERVO_NODE,
+    SERVO_PLAN,
     SERVO_REFERENCE,
     STREAM_PUB_QOS,
     STREAM_QOS_CHOICES,
     TARGET_POSE,
-    TASK_TERMS,
+    TASK_TERMS_REQUEST,
     DynamicsTerms,
     Float64ArrayWire,
     JointStateWire,
     LabelledArrayWire,
+    TermsReader,
     loop_status,
     stream_qos,
 )
@@ -173,6 +184,8 @@ from puma560_dynamics.operational import DAMPING_ONSET, MAX_DAMPING, REJECT_THRE
 from puma560_dynamics.parameters import MAX_TORQUE
 
 __all__ = ['ServoNode', 'main', 'PARAMS']
+
+SWITCH_INTERVAL_S = 2e-4  # the interpreter's GIL switch interval with a planning thread [s]
 
 
 def _tool_offset(values) -> str | None:
@@ -279,9 +292,17 @@ PARAMS = [
           '(base_link: frame 0 of Table A1)', 'strs', _non_empty),
     Param('quaternion_tolerance', 0.001, 'allowed abs(norm(q) - 1) of a target orientation',
           'float', positive),
-    Param('task_terms_on_demand', True, 'subscribe task_terms (and have them computed) only '
-          'from the first Cartesian target on: joint-space control pays nothing for them; '
-          'false: from the start', 'bool'),
+    Param('task_terms_on_demand', True, 'request the task blocks of dynamics_terms '
+          '(task_terms_request) only while a Cartesian target is pending or active: '
+          'joint-space control pays nothing for them; false: always', 'bool'),
+    Param('planning', 'auto', "where targets and long joint goals are planned: 'thread' "
+          "(a planning thread; swapped in plan_lead_s later), 'inline' (in the callback, "
+          "at once: lockstep) or 'auto' (inline with use_sim_time, else thread)", 'str',
+          one_of('auto', *PLANNING)),
+    Param('plan_lead_s', 0.02, "planning: thread: from a target's arrival to the period its "
+          'plan starts at [s]', 'float', positive),
+    Param('plan_inline_points', 4, 'planning: thread: joint goals up to this many points '
+          'are planned in the callback', 'int', non_negative),
     Param('tool_offset', list(IDENTITY_TOOL), 'tool frame in frame 6: position [m] and '
           'quaternion x y z w (must equal dynamics_node.tool_offset)', 'floats', _tool_offset),
     *scheduling_params(),
@@ -322,7 +343,8 @@ class ServoNode(Node):
             max_damping=p['max_damping'], path_check_dt=p['path_check_dt'],
             max_replans=p['max_replans'], target_frames=p['target_frames'],
             quaternion_tolerance=p['quaternion_tolerance'],
-            tool=tool_transform(p['tool_offset']))  # fmt: skip
+            tool=tool_transform(p['tool_offset']), planning=self._planning(p['planning']),
+            plan_lead_s=p['plan_lead_s'], plan_inline_points=p['plan_inline_points'])  # fmt: skip
         logger = self.get_logger()
         self.core = ServoCore(config, Log(logger.info, logger.warn, logger.error), time.monotonic)
         self.by_state = p['trigger'] == 'joint_state'
@@ -342,19 +364,21 @@ class ServoNode(Node):
         self.err_pub = self.create_publisher(JointState, SERVO_ERROR, STREAM_PUB_QOS)
         self.cerr_pub = self.create_publisher(Float64MultiArray, SERVO_CARTESIAN_ERROR,
                                               STREAM_PUB_QOS)  # fmt: skip
+        self.plan_pub = self.create_publisher(Float64MultiArray, SERVO_PLAN, LATCHED_QOS)
+        self._plan_wire = LabelledArrayWire(PLAN_BLOCKS)
+        self._plan_published = 0  # the core's plan_seq last published on ~/plan
         self.diag_pub = (self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
                          if p['diagnostics_period_s'] > 0 else None)  # fmt: skip
         qos = stream_qos(p['state_qos'])
         self.state_sub = self.create_subscription(JointState, JOINT_STATES, self._on_state, qos,
                                                   raw=True)  # fmt: skip
+        self._terms_reader = TermsReader()
         self.terms_sub = self.create_subscription(Float64MultiArray, DYNAMICS_TERMS,
-                                                  self._on_terms, qos)  # fmt: skip
-        self._qos = qos
-        self._in_process_terms = False
-        self.cartesian_used = not p['task_terms_on_demand']  # wants task terms
-        self.task_sub = None
-        if self.cartesian_used:
-            self._subscribe_task_terms()
+                                                  self._on_terms, qos, raw=True)  # fmt: skip
+        self.task_always = not p['task_terms_on_demand']
+        self.task_request_pub = self.create_publisher(Bool, TASK_TERMS_REQUEST, LATCHED_QOS)
+        self._task_requested: bool | None = None
+        self._request_task_terms()
         self.create_subscription(JointTrajectory, JOINT_TRAJECTORY, self._on_goal, GOAL_QOS)
         self.source = ModelSource(p['variant'], p['constants'])
         self.create_subscription(Inertia, PAYLOAD, self._on_payload, LATCHED_QOS)
@@ -370,10 +394,36 @@ class ServoNode(Node):
             self.create_timer(p['diagnostics_period_s'], self._publish_diagnostics, clock=steady)
         for line in apply_scheduling(p['thread_priority'], p['cpu_affinity']):
             logger.info(f'scheduling: {line}')
+        self._planner: threading.Thread | None = None
+        if self.core.deferred:
+            # A thread waiting for the GIL takes it from a running one after the switch
+            # interval (5 ms by default): the period's thread must not wait that long while
+            # the planner computes.
+            sys.setswitchinterval(min(sys.getswitchinterval(), SWITCH_INTERVAL_S))
+            self._planner = threading.Thread(target=self._plan_loop, name='servo_planner',
+                                             daemon=True)  # fmt: skip
+            self._planner.start()
         logger.info(f'servo_node: {self.core.law!r}, {self.core.dac!r}, local_model '
                     f'{self.core.local_model}, {p["rate_hz"]:g} Hz ({p["trigger"]}); '
                     f'Cartesian targets: {self.core.tracking}, tool_offset '
                     f'{np.asarray(p["tool_offset"]).tolist()}')  # fmt: skip
+
+    def _plan_loop(self) -> None:
+        """The planning thread (``planning: thread``): plans requests until destroyed."""
+        h = self.core.handover
+        while not h.closed:
+            try:
+                self.core.plan_next(0.5)
+            except Exception as exc:  # noqa: BLE001 - the thread must not die silently
+                self.get_logger().error(f'planning thread: {type(exc).__name__}: {exc}')
+                h.settle()
+                h.finish()
+
+    def destroy_node(self):
+        self.core.handover.close()
+        if self._planner is not None:
+            self._planner.join(5.0)
+        return super().destroy_node()
 
     # -- inputs ------------------------------------------------------------------------
     def _on_state(self, raw: bytes) -> None:
@@ -407,37 +457,42 @@ class ServoNode(Node):
         if terms and self.terms_sub is not None:
             self.destroy_subscription(self.terms_sub)
             self.terms_sub = None
-        if terms and self.task_sub is not None:
-            self.destroy_subscription(self.task_sub)
-            self.task_sub = None
-        self._in_process_terms = terms
         how = 'direct' if terms else 'topic'
         self.get_logger().info(f'in process: joint states {"direct" if state else "topic"}, '
-                               f'dynamics_terms and task_terms {how}')
+                               f'dynamics_terms {how}')
 
-    def _on_terms(self, msg: Float64MultiArray) -> None:
-        self.core.accept_terms(msg)
+    def _on_terms(self, raw: bytes) -> None:
+        data = self._terms_reader.read(raw)
+        if data is not None:
+            self.core.accept_terms_data(data)
+        else:  # not in an expected layout: the complete checks (and their reasons)
+            self.core.accept_terms(deserialize_message(raw, Float64MultiArray))
 
     def take_terms(self, terms: DynamicsTerms) -> None:
         """The configuration node's terms in one process (:class:`contract.TermsListener`),
         with its task terms in ``terms.task``."""
         self.core.take_terms(terms)
 
-    def _on_task_terms(self, msg: Float64MultiArray) -> None:
-        self.core.accept_task_terms(msg)
-
-    def _subscribe_task_terms(self) -> None:
-        if self.task_sub is None and not self._in_process_terms:
-            self.task_sub = self.create_subscription(Float64MultiArray, TASK_TERMS,
-                                                     self._on_task_terms, self._qos)  # fmt: skip
-
     def wants_task_terms(self) -> bool:
-        """Whether the configuration node should compute and send task terms: from the first
-        Cartesian target on (``task_terms_on_demand``), else always."""
-        return self.cartesian_used
+        """Whether the configuration node should compute and send task terms: while a
+        Cartesian target is pending or active (``task_terms_on_demand``), else always."""
+        return self.task_always or self.core.wants_task_terms()
+
+    def _request_task_terms(self) -> None:
+        """Publish ``task_terms_request`` (latched) when :meth:`wants_task_terms` changed."""
+        want = self.wants_task_terms()
+        if want != self._task_requested:
+            self._task_requested = want
+            self.task_request_pub.publish(Bool(data=want))
 
     def _on_goal(self, msg: JointTrajectory) -> None:
         self.core.accept_goal(msg.joint_names, points_of(msg.points))
+
+    def _planning(self, choice: str) -> str:
+        """'auto': inline in simulated time (lockstep: deterministic), else a thread."""
+        if choice != 'auto':
+            return choice
+        return 'inline' if self.get_parameter('use_sim_time').value else 'thread'
 
     @staticmethod
     def _constants_arg(spec: str):
@@ -458,11 +513,8 @@ class ServoNode(Node):
         self.get_logger().info(f'payload {m:g} kg at z6 = {z:g} m: {model!r}')
 
     def _on_pose(self, msg: PoseStamped) -> None:
-        accepted = self.core.accept_pose(msg.pose.position, msg.pose.orientation,
-                                         msg.header.frame_id)  # fmt: skip
-        if accepted and not self.cartesian_used:  # from now on task terms are worth their cost
-            self.cartesian_used = True
-            self._subscribe_task_terms()
+        self.core.accept_pose(msg.pose.position, msg.pose.orientation, msg.header.frame_id)
+        self._request_task_terms()
 
     # -- the period --------------------------------------------------------------------
     def _on_timer(self) -> None:
@@ -498,6 +550,10 @@ class ServoNode(Node):
                 d[15] = core.task_used.damping
                 self.cerr_pub.publish(self._cerr_wire.encode(d))
                 self.cartesian_error_published += 1
+        if self._task_requested != (self.task_always or core.wants_task_terms()):
+            self._request_task_terms()
+        if core.plan_seq != self._plan_published:
+            self._publish_plan()
         self.loop.tick(start, time.perf_counter())  # the period's work, observation included
         return command
 
@@ -509,6 +565,12 @@ class ServoNode(Node):
             self.ref_pub.publish(self._wire.encode(ns, ref[0], ref[1], ref[2]))
         if self.err_pub.get_subscription_count():
             self.err_pub.publish(self._wire.encode(ns, e, ref[1] - core.state.qd, command))
+
+    def _publish_plan(self) -> None:
+        """~/plan (latched): the reference taken last, its start and end [s]."""
+        info = self.core.plan_info
+        self._plan_published = info[0]
+        self.plan_pub.publish(self._plan_wire.encode(np.array(info, dtype=float)))
 
     def _publish_command(self, command) -> None:
         self.cmd_pub.publish(self._cmd_wire.encode(command))

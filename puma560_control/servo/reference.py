@@ -144,40 +144,65 @@ class ActiveReference:
                                f'({exc})') from None  # fmt: skip
         return Trajectory.from_goal(goal, t, start, self.limits)
 
-    def take_joint_goal(self, goal: Goal, traj: Trajectory, t: float) -> None:
-        """Make ``traj`` (of ``goal``, planned at t [s]) the active reference, logged."""
+    def take_joint_goal(self, goal: Goal, traj: Trajectory, t: float, log: bool = True
+                        ) -> list[tuple[str, str]]:  # fmt: skip
+        """Make ``traj`` (of ``goal``, planned at t [s]) the active reference; its log lines
+        ((level, text): 'info', 'warn') logged, or only returned with ``log=False`` (the
+        period's thread: the planning thread logs them)."""
         self.traj = traj
         self.stats['goals'] += 1
-        self.log.info(f'goal accepted: {len(goal.times)} point(s), ends at '
-                      f'{traj.end_time - t:.3f} s from now')  # fmt: skip
+        lines = [('info', f'goal accepted: {len(goal.times)} point(s), ends at '
+                          f'{traj.end_time - t:.3f} s from now')]  # fmt: skip
         if traj.stretched:
             self.stats['stretched_goals'] += 1
             late = traj.end_time - t - goal.times[-1]
             shown = ', '.join(f'{k}: {gap:.3f} s -> {actual:.3f} s'
                               for k, gap, actual in traj.stretched[:5])  # fmt: skip
             more = f' (+{len(traj.stretched) - 5} more)' if len(traj.stretched) > 5 else ''
-            self.log.warn(
+            lines.append(('warn',
                 f'goal timing stretched: {len(traj.stretched)} of {len(goal.times)} '
                 f'segment(s) too short for the velocity/acceleration/jerk limits (segment '
-                f'{shown}{more}); the goal ends {late:.3f} s later than requested')
+                f'{shown}{more}); the goal ends {late:.3f} s later than requested'))
+        if log:
+            self.emit(lines)
+        return lines
 
-    def pose(self, target: PoseTarget, t: float, q: np.ndarray) -> CartesianTrajectory:
-        """Plan a validated target from the active reference's state at t [s] and make it
-        the active reference, logged; PoseRejected with its reason (nothing changed)."""
+    def emit(self, lines) -> None:
+        """Log (level, text) lines."""
+        for level, text in lines:
+            getattr(self.log, level)(text)
+
+    def plan_pose(self, target: PoseTarget, t: float, q: np.ndarray) -> CartesianTrajectory:
+        """The plan of a validated target from the active reference's state at t [s]; not
+        yet taken (:meth:`take_pose`). PoseRejected with its reason."""
         try:
             start, q_start = self.cartesian_start(t, q)
         except PoseRejected as exc:
             raise PoseRejected('start', f'the active reference has no Cartesian state here '
                                         f'({exc})') from None  # fmt: skip
-        traj = self.planner.plan(target, t, start, q_start)
+        return self.planner.plan(target, t, start, q_start)
+
+    def take_pose(self, target: PoseTarget, traj: CartesianTrajectory, t: float,
+                  log: bool = True) -> list[tuple[str, str]]:  # fmt: skip
+        """Make the plan ``traj`` of ``target`` (planned at t [s]) the active reference; its
+        log line logged, or only returned with ``log=False``."""
         self.traj = traj
         self.stats['goals'] += 1
         self.stats['poses'] += 1
         p, o = np.round(target.position, 4).tolist(), np.round(target.orientation, 4).tolist()
         slow = f', slowed down {traj.slowdown:.2f} x for the joint rates' if traj.slowdown > 1 \
             else ''  # fmt: skip
-        self.log.info(f'target_pose accepted: {p} m, {o} in {target.frame_id}, ends at '
-                      f'{traj.end_time - t:.3f} s from now{slow}')  # fmt: skip
+        lines = [('info', f'target_pose accepted: {p} m, {o} in {target.frame_id}, ends at '
+                          f'{traj.end_time - t:.3f} s from now{slow}')]  # fmt: skip
+        if log:
+            self.emit(lines)
+        return lines
+
+    def pose(self, target: PoseTarget, t: float, q: np.ndarray) -> CartesianTrajectory:
+        """Plan a validated target from the active reference's state at t [s] and make it
+        the active reference, logged; PoseRejected with its reason (nothing changed)."""
+        traj = self.plan_pose(target, t, q)
+        self.take_pose(target, traj, t)
         return traj
 
     # -- the IK baseline -----------------------------------------------------------------

@@ -3,8 +3,8 @@ The servo without ROS: its policies and its compiled period, which ``servo_node`
 
     core = ServoCore(ServoConfig(...), log=Log(info, warn, error), clock=time.monotonic)
     core.accept_state(msg) / core.accept_state_values(q, qd, stamp_ns)   # every joint state
-    core.accept_terms(msg) / core.take_terms(terms)                     # dynamics_terms
-    core.accept_task_terms(msg)                                         # task_terms
+    core.accept_terms(msg) / core.accept_terms_data(data)               # dynamics_terms
+    core.take_terms(terms)                                              # (in one process)
     core.accept_goal(joint_names, points)                               # joint_trajectory
     core.accept_pose(position, orientation, frame_id)                   # target_pose
     command = core.step()        # the period: (6,) [N m], or None when not controlling
@@ -76,8 +76,8 @@ non-finite fallbacks) and :class:`~.servo_stats.ServoStats` (the counters); this
 composes them.
 
 Incoming data is validated once, at the entry (:class:`state_input.JointStateInput`,
-:func:`terms_msg.unpack_terms`, :func:`task_terms.unpack` with a check that the task terms
-were computed for this servo's tool offset and damping schedule,
+:func:`terms_msg.parse` (task blocks included) with a check that the task terms were
+computed for this servo's tool offset and damping schedule (the source they carry),
 :func:`trajectory.validate_goal`, :func:`cartesian.validate_pose` and the planner's path
 checks); the compiled period trusts what it is given.
 """
@@ -110,6 +110,7 @@ from puma560_control.servo.control_law import ControlLaw, gains_from_bandwidth
 from puma560_control.servo.dac import DAC
 from puma560_control.servo.lost_state import LostStatePolicy
 from puma560_control.servo.period import CompiledPeriod
+from puma560_control.servo.plan_handover import PlanHandover, ReadyPlan
 from puma560_control.servo.reference import ActiveReference, points_of
 from puma560_control.servo.servo_stats import ServoStats
 from puma560_control.servo.state_input import Decimator, JointStateInput
@@ -122,7 +123,7 @@ from puma560_control.servo.trajectory import (
 )
 from puma560_control.servo.validation import RejectionLog
 from puma560_control.wire import task_terms as task_msg
-from puma560_control.wire.terms_msg import DynamicsTerms
+from puma560_control.wire.terms_msg import DynamicsTerms, parse, terms_data
 from puma560_dynamics import ExplicitModel
 from puma560_dynamics.operational import (
     DAMPING_ONSET,
@@ -133,9 +134,10 @@ from puma560_dynamics.operational import (
 )
 from puma560_dynamics.tool_kinematics import ToolKinematics
 
-__all__ = ['Log', 'ServoConfig', 'ServoCore', 'StepRecord', 'points_of', 'TRACKING']
+__all__ = ['Log', 'ServoConfig', 'ServoCore', 'StepRecord', 'points_of', 'TRACKING', 'PLANNING']
 
 TRACKING = ('operational', 'joint')  # how a Cartesian reference is followed
+PLANNING = ('inline', 'thread')  # where targets and long goals are planned
 # a configuration far from every singularity, to compile the Cartesian period at start-up
 _WARM_Q = np.deg2rad([0.0, -30.0, 60.0, 0.0, 45.0, 0.0])
 
@@ -183,6 +185,11 @@ class ServoConfig:
     target_frames: Sequence[str] = (BASE_FRAME,)
     quaternion_tolerance: float = QUATERNION_TOLERANCE
     tool: np.ndarray | None = None  # (4, 4) T_6t [m], None: frame 6 at the wrist centre
+    # planning off the loop (plan_handover): 'inline' plans in the caller and swaps at once
+    # (lockstep: deterministic); 'thread': a planning thread calls plan_next()
+    planning: str = 'inline'
+    plan_lead_s: float = 0.02  # [s] of state time from a request to its plan's swap
+    plan_inline_points: int = 4  # joint goals up to this many points are planned inline
 
 
 class StepRecord(NamedTuple):
@@ -274,6 +281,19 @@ class ServoCore:
         self.period = CompiledPeriod(self.law, self.dac, self.friction,
                                      cartesian_gains(c.cartesian_natural_frequency,
                                                      c.cartesian_damping), self.kin)  # fmt: skip
+        if c.planning not in PLANNING:
+            raise ValueError(f'planning must be one of {PLANNING}, got {c.planning!r}')
+        if not (math.isfinite(c.plan_lead_s) and c.plan_lead_s > 0.0):
+            raise ValueError(f'plan_lead_s must be finite and > 0, got {c.plan_lead_s}')
+        self.deferred = c.planning == 'thread'
+        self.plan_lead = float(c.plan_lead_s)
+        self.plan_inline_points = int(c.plan_inline_points)
+        self.handover = PlanHandover()
+        self._last_t = -math.inf  # the stamp of the last period [s]
+        self._swap_lines: list = []  # the log lines of the last swap (the planning thread's)
+        self.plan_seq = 0  # references planned from a goal or target and taken so far
+        # (seq, cartesian 0/1, start [s], end [s]) of the last one taken: servo_node's ~/plan
+        self.plan_info: tuple[int, int, float, float] | None = None
         self.task_used: TaskTerms | None = None  # those of the last Cartesian period
         self.saturated = False  # the last period's D/A saturated
         model.terms(np.zeros(6))  # compile before the first period
@@ -368,9 +388,15 @@ class ServoCore:
         """Terms from a configuration node in this process (:meth:`TermsPolicy.take_terms`)."""
         return self.terms_policy.take_terms(terms)
 
-    def accept_task_terms(self, msg) -> bool:
-        """A task_terms message (:meth:`TermsPolicy.accept_task_terms`)."""
-        return self.terms_policy.accept_task_terms(msg)
+    def accept_terms_data(self, data: np.ndarray) -> bool:
+        """The values of a serialized dynamics_terms (:meth:`TermsPolicy.accept_terms_data`)."""
+        return self.terms_policy.accept_terms_data(data)
+
+    def wants_task_terms(self) -> bool:
+        """Whether task terms are of use: operational tracking and a Cartesian reference
+        active or being planned (the configuration node adds them to its terms then)."""
+        return self.tracking == 'operational' and (self.reference.cartesian
+                                                   or self.handover.pose_pending)
 
     # -- goals -------------------------------------------------------------------------
     def accept_goal(self, joint_names, points) -> bool:
@@ -380,6 +406,9 @@ class ServoCore:
             self.lost.gate()
             goal = validate_goal(list(joint_names), points, self.names, self.limits,
                                  self.max_points)  # fmt: skip
+            if self.deferred and len(goal.times) > self.plan_inline_points:
+                self.handover.submit('goal', goal)  # planned by the planning thread
+                return True
             t = self.state.stamp
             traj = self.reference.joint_goal(goal, t, self.state.q)
         except ValueError as exc:  # GoalRejected, or a start state from_goal refuses
@@ -387,6 +416,7 @@ class ServoCore:
             self.rejections.reject('goal', str(exc))
             return False
         self.reference.take_joint_goal(goal, traj, t)
+        self._taken(traj, t, 0)
         return True
 
     def send_joint_goal(self, goal: Goal) -> Trajectory:
@@ -397,6 +427,7 @@ class ServoCore:
         t = self.state.stamp
         traj = self.reference.joint_goal(goal, t, self.state.q)
         self.reference.take_joint_goal(goal, traj, t)
+        self._taken(traj, t, 0)
         return traj
 
     def accept_pose(self, position, orientation, frame_id: str = BASE_FRAME) -> bool:
@@ -410,6 +441,10 @@ class ServoCore:
         try:
             target = validate_pose(position, orientation, frame_id, self.target_frames,
                                    self.quaternion_tolerance)  # fmt: skip
+            if self.deferred:
+                self.lost.gate(lambda m: PoseRejected('state', m))
+                self.handover.submit('pose', target)  # planned by the planning thread
+                return True
             self.send_pose(target)
         except ValueError as exc:  # PoseRejected, or a GoalRejected of the start state
             self.stats['rejected_goals'] += 1
@@ -423,7 +458,71 @@ class ServoCore:
         stamp); raises PoseRejected with its reason and changes nothing if refused. The
         library form of :meth:`accept_pose` (no rejection log)."""
         self.lost.gate(lambda m: PoseRejected('state', m))
-        return self.reference.pose(target, self.state.stamp, self.state.q)
+        t = self.state.stamp
+        traj = self.reference.pose(target, t, self.state.q)
+        self._taken(traj, t, 1)
+        return traj
+
+    def _taken(self, traj, t: float, cartesian: int) -> None:
+        self.plan_seq += 1
+        self.plan_info = (self.plan_seq, cartesian, float(t), float(traj.end_time))
+
+    # -- planning off the loop (thread mode) -----------------------------------------------
+    def plan_next(self, timeout: float | None = None) -> bool:
+        """
+        The planning thread's work (``planning: thread``): take the newest request, plan it
+        from the active reference's state at t_swap = the latest state's stamp + plan_lead_s,
+        offer it to the periods and wait until one swapped it in (or dropped it), then log
+        it. A refused request is logged with its reason and changes nothing. False when
+        there was no request within ``timeout`` [s] (or the hand-over was closed).
+        """
+        h = self.handover
+        req = h.take(timeout)
+        if req is None:
+            return False
+        pose = req.kind == 'pose'
+        try:
+            base = self.reference.traj
+            t_swap = self.state.stamp + self.plan_lead
+            q = self.state.q
+            if pose:
+                traj = self.reference.plan_pose(req.item, t_swap, q)
+            else:
+                traj = self.reference.joint_goal(req.item, t_swap, q)
+        except ValueError as exc:
+            self.stats['rejected_goals'] += 1
+            self.stats['rejected_poses'] += int(pose)
+            self.rejections.reject('target_pose' if pose else 'goal', str(exc))
+            h.finish()
+            return True
+        h.offer(ReadyPlan(req, traj, t_swap, base))
+        if h.wait_idle() and self._swap_lines:
+            lines, self._swap_lines = self._swap_lines, []
+            self.reference.emit(lines)
+        h.finish()
+        return True
+
+    def _swap(self, ready: ReadyPlan, t: float) -> None:
+        """The first period at or after a ready plan's t_swap: take it (no jump: it starts
+        from the active reference's state at t_swap), or drop it if the reference it was
+        planned from is no longer active, or plan it again if it came late."""
+        h = self.handover
+        if self.reference.traj is not ready.base:
+            self.stats['dropped_plans'] += 1
+            h.settle()
+            return
+        if self._last_t >= ready.t_swap:  # a period passed t_swap without it: late
+            h.settle(replan=ready.request)
+            return
+        req = ready.request
+        if req.kind == 'pose':
+            lines = self.reference.take_pose(req.item, ready.traj, ready.t_swap, log=False)
+        else:
+            lines = self.reference.take_joint_goal(req.item, ready.traj, ready.t_swap,
+                                                   log=False)  # fmt: skip
+        self._swap_lines = lines
+        self._taken(ready.traj, ready.t_swap, int(req.kind == 'pose'))
+        h.settle()
 
     # -- lost joint states ---------------------------------------------------------------
     def watch(self, now: float | None = None) -> np.ndarray | None:
@@ -450,6 +549,10 @@ class ServoCore:
         if not self.state.valid or self.lost.lost_since is not None:
             return None
         q, qd, t = self.state.q, self.state.qd, self.state.stamp
+        ready = self.handover.ready
+        if ready is not None and t >= ready.t_swap:
+            self._swap(ready, t)
+        self._last_t = t
         traj = self.reference.traj
         if isinstance(traj, CartesianTrajectory):
             if self.tracking == 'operational':
@@ -511,8 +614,9 @@ def _warm_cartesian(core: ServoCore) -> None:
     q = _WARM_Q
     A, B, C, g = core.model.terms(q)
     tt = core.terms_policy.local_task(A, q)
-    task_msg.unpack(task_msg.pack(tt, 0.0), task_msg.layout())
-    core.terms_policy.check_task_match(tt)
+    source = task_msg.TaskSource.of(core.kin.tool, core.onset, core.max_damping)
+    got = parse(terms_data(A, B, C, g, q, 0.0, tt, source))
+    task_msg.source_mismatch(got.source, core.terms_policy.source)
     s = joint_to_cartesian(core.kin, q, np.zeros(6), np.zeros(6))
     ref = (np.empty(6), np.empty(6), np.empty(6))
     core.period.cartesian((A, B, C, g), tt, q, np.zeros(6), s, ref)

@@ -30,6 +30,7 @@ STAT_KEYS = (
     'task_stale_events',  # stale task_terms episodes
     'task_local_evaluations',  # Cartesian periods on locally evaluated task terms
     'ik_failures',  # IK-baseline periods whose reference sample had no IK solution
+    'dropped_plans',  # plans made off the loop dropped: their reference was replaced first
 )
 
 

@@ -3,8 +3,9 @@ Which configuration terms a period uses (:class:`TermsPolicy`): the newest recei
 checked once on arrival, while they are fresh; the local model's otherwise. No ROS.
 
 The configuration node computes A, B, C, g (the paper's Table 2 decomposition: at a slower
-rate than the servo) and, for Cartesian references, the task terms J, Lambda, D, E, Jbar
-(:mod:`puma560_control.wire.task_terms`). Terms stamped more than ``stale_after`` [s] from
+rate than the servo) and, for Cartesian references, the task terms J, Lambda, D, E, Jbar in
+the same message (:mod:`puma560_control.wire.task_terms`), trusted when their source (tool
+offset, damping schedule) is this servo's. Terms stamped more than ``stale_after`` [s] from
 the state (older, or ahead of it) are stale: the period evaluates the model here until fresh
 ones return, and each stale episode is logged once with its return (:class:`Freshness`).
 With ``local_model`` the period always evaluates them here.
@@ -16,12 +17,11 @@ import numpy as np
 
 from puma560_control.servo.validation import RejectionLog
 from puma560_control.wire import task_terms as task_msg
-from puma560_control.wire.terms_msg import DynamicsTerms, check_terms, unpack_terms
+from puma560_control.wire.terms_msg import DynamicsTerms, check_terms, parse, unpack_terms
 from puma560_dynamics import ExplicitModel
 from puma560_dynamics.operational import (
     SingularityThresholds,
     TaskTerms,
-    damping_schedule,
     task_terms,
 )
 from puma560_dynamics.tool_kinematics import ToolKinematics
@@ -105,6 +105,8 @@ class TermsPolicy:
         self.stale_after = float(stale_after)
         self.stats = stats
         self.rejections = rejections
+        # what received task terms must have been computed for (their source blocks)
+        self.source = task_msg.TaskSource.of(kin.tool, onset, max_damping).values()
         self.terms: DynamicsTerms | None = None
         self.task: TaskTerms | None = None
         self.task_stamp: float | None = None
@@ -117,78 +119,61 @@ class TermsPolicy:
     def accept_terms(self, msg) -> bool:
         """A dynamics_terms message (layout and values checked); False if rejected."""
         try:
-            self.terms = unpack_terms(msg)
+            terms = unpack_terms(msg)
         except ValueError as exc:
             self._reject_terms(str(exc))
             return False
-        return True
+        return self._take(terms)
+
+    def accept_terms_data(self, data: np.ndarray) -> bool:
+        """The values of a dynamics_terms message in one of the expected layouts
+        (:class:`terms_msg.TermsReader`; a fresh array, kept): checked; False if rejected."""
+        try:
+            terms = parse(data)
+        except ValueError as exc:
+            self._reject_terms(str(exc))
+            return False
+        return self._take(terms)
 
     def take_terms(self, terms: DynamicsTerms) -> bool:
         """Terms from a configuration node in this process: checked as a message would be
-        (``terms.task``, if given, as a ``task_terms`` message). False if rejected."""
+        (``terms.task``, if given, with its ``source``). False if rejected."""
         try:
             check_terms(terms.A, terms.B, terms.C, terms.g, terms.q, terms.stamp)
         except ValueError as exc:
             self._reject_terms(str(exc))
             return False
-        self.terms = terms
         if terms.task is not None:
-            return self.take_task(terms.task, terms.stamp)
+            try:
+                task_msg.check(terms.task, terms.stamp)
+            except ValueError as exc:
+                self.terms = terms
+                self._reject_task(str(exc))
+                return False
+        return self._take(terms)
+
+    def _take(self, terms: DynamicsTerms) -> bool:
+        """Checked terms: the joint-space ones taken; the task ones only if computed for
+        this servo's tool offset and damping schedule (their source)."""
+        self.terms = terms
+        if terms.task is None:
+            return True
+        why = ('task terms without their source (tool, damping schedule)'
+               if terms.source is None
+               else task_msg.source_mismatch(np.asarray(terms.source, dtype=float), self.source))
+        if why is not None:
+            self._reject_task(why)
+            return False
+        self.task, self.task_stamp = terms.task, terms.stamp
         return True
 
     def _reject_terms(self, reason: str) -> None:
         self.stats['rejected_terms'] += 1
         self.rejections.reject('dynamics_terms', reason, '; keeping the previous terms')
 
-    def accept_task_terms(self, msg) -> bool:
-        """A task_terms message (std_msgs/Float64MultiArray-like: ``layout.dim`` with label,
-        size, stride; ``layout.data_offset``; ``data``), checked, and checked to be computed
-        for this servo's tool offset and damping schedule; False if rejected (the previous
-        task terms are kept)."""
-        try:
-            try:
-                dims = [(d.label, d.size, d.stride) for d in msg.layout.dim]
-                offset, data = msg.layout.data_offset, msg.data
-            except (AttributeError, TypeError) as exc:
-                raise ValueError(f'not a Float64MultiArray layout and data ({exc})') from None
-            tt, stamp = task_msg.unpack(data, dims, offset)
-        except ValueError as exc:
-            self._reject_task(str(exc))
-            return False
-        return self.take_task(tt, stamp, checked=True)
-
-    def take_task(self, tt: TaskTerms, stamp: float, checked: bool = False) -> bool:
-        """Task terms stamped ``stamp`` [s] (``checked``: their values already are); False if
-        rejected."""
-        try:
-            if not checked:
-                task_msg.check(tt, stamp)
-            self.check_task_match(tt)
-        except ValueError as exc:
-            self._reject_task(str(exc))
-            return False
-        self.task, self.task_stamp = tt, float(stamp)
-        return True
-
     def _reject_task(self, reason: str) -> None:
         self.stats['rejected_task_terms'] += 1
         self.rejections.reject('task_terms', reason, '; keeping the previous task terms')
-
-    def check_task_match(self, tt: TaskTerms) -> None:
-        """ValueError unless the task terms are this servo's: J the Jacobian of its tool
-        frame at tt.q, the damping its schedule at tt.measures (the configuration node's
-        tool_offset, damping_onset and max_damping must equal the servo's)."""
-        J = self.kin.jacobian(tt.q)
-        dj = float(np.abs(np.asarray(tt.J) - J).max())
-        if dj > 1e-9:
-            raise ValueError(f"J differs from the Jacobian of this servo's tool frame by "
-                             f'{dj:.3g}: dynamics_node and servo_node have different '
-                             'tool_offset')  # fmt: skip
-        d = damping_schedule(tt.measures, self.onset, self.max_damping)
-        if abs(d - tt.damping) > 1e-12:
-            raise ValueError(f"damping {tt.damping:.6g} is not this servo's schedule "
-                             f'({d:.6g}): dynamics_node and servo_node have different '
-                             'damping_onset or max_damping')  # fmt: skip
 
     # -- the period's choice -----------------------------------------------------------
     def current(self, q: np.ndarray, t: float):

@@ -14,8 +14,15 @@ topic                       type                                       publisher
                             effort = torque applied)                   period
 ``joint_states/decimated``  the same messages, every ``decimation``-th  arm_sim
 ``effort_commands``         std_msgs/Float64MultiArray, 6 values [N m] servo_node
-``dynamics_terms``          std_msgs/Float64MultiArray (:mod:`terms_msg`) dynamics_node
-``task_terms``              std_msgs/Float64MultiArray (:mod:`task_terms`) dynamics_node
+``dynamics_terms``          std_msgs/Float64MultiArray (:mod:`terms_msg`; dynamics_node
+                            the task blocks of :mod:`task_terms` too
+                            while task terms are requested)
+``task_terms_request``      std_msgs/Bool, latched: whether the servo  servo_node
+                            wants the task blocks (a Cartesian target
+                            pending or active, or always)
+``~/plan``                  std_msgs/Float64MultiArray                 servo_node
+                            (:data:`PLAN_BLOCKS`), latched: the plan
+                            swapped in last
 ``joint_trajectory``        trajectory_msgs/JointTrajectory            send_goal, clients
 ``target_pose``             geometry_msgs/PoseStamped: the tool frame  send_goal, clients
                             in ``base_link`` (frame 0 of Table A1)
@@ -34,7 +41,8 @@ newest sample; the sensor-data choice of robot_state_publisher and RViz for join
 in real time, ``reliable`` (depth 10: every sample in order) in lockstep simulation, where
 a lost sample would cost a timeout and a burst of bad messages must not push a valid one
 out of the queue before it was checked. Goals are reliable, depth 10, so none is dropped.
-``dynamics_terms`` and ``task_terms`` are reliable, depth 1 (the servo wants the newest).
+``dynamics_terms`` is reliable, depth 1 (the servo wants the newest); ``task_terms_request``
+and ``~/plan`` are latched (a late subscriber gets the current value).
 ``target_pose`` is reliable, depth 1 (:data:`POSE_QOS`): each target replaces the previous
 one, so of streamed targets only the newest matters.
 """
@@ -50,10 +58,11 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from puma560_control.wire.blocks import blocks_layout
-from puma560_control.wire.task_terms import BLOCKS as TASK_TERMS_BLOCKS
 from puma560_control.wire.terms_msg import (
     BLOCKS,
+    TASK_BLOCKS,
     DynamicsTerms,
+    TermsReader,
     check_terms,
     pack_terms,
     terms_data,
@@ -64,14 +73,16 @@ __all__ = [
     'JOINT_NAMES', 'ARM_SIM', 'DYNAMICS_NODE', 'SERVO_NODE',
     'JOINT_STATES', 'JOINT_STATES_DECIMATED', 'EFFORT_COMMANDS', 'DYNAMICS_TERMS',
     'JOINT_TRAJECTORY', 'SERVO_REFERENCE', 'SERVO_ERROR', 'DIAGNOSTICS', 'CLOCK',
-    'ROBOT_DESCRIPTION', 'PAYLOAD', 'TASK_TERMS', 'TARGET_POSE', 'SERVO_CARTESIAN_ERROR',
+    'ROBOT_DESCRIPTION', 'PAYLOAD', 'TASK_TERMS_REQUEST', 'SERVO_PLAN', 'TARGET_POSE',
+    'SERVO_CARTESIAN_ERROR',
     'BASE_FRAME',
     'STREAM_PUB_QOS', 'GOAL_QOS', 'POSE_QOS', 'LATCHED_QOS', 'DIAGNOSTICS_QOS',
-    'STREAM_QOS_CHOICES', 'TASK_TERMS_BLOCKS', 'CARTESIAN_ERROR_BLOCKS', 'IDENTITY_TOOL',
+    'STREAM_QOS_CHOICES', 'TASK_BLOCKS', 'CARTESIAN_ERROR_BLOCKS', 'PLAN_BLOCKS', 'IDENTITY_TOOL',
     'stream_qos', 'trajectory_msg', 'pose_msg', 'ns_to_time', 'time_to_ns', 'JointStateWire',
     'Float64ArrayWire', 'LabelledArrayWire', 'blocks_layout', 'loop_status',
     'Controller', 'StateListener', 'TermsListener',
-    'BLOCKS', 'DynamicsTerms', 'check_terms', 'pack_terms', 'terms_data', 'unpack_terms',
+    'BLOCKS', 'DynamicsTerms', 'TermsReader', 'check_terms', 'pack_terms', 'terms_data',
+    'unpack_terms',
 ]  # fmt: skip
 
 JOINT_NAMES = tuple(f'joint_{i}' for i in range(1, 7))
@@ -88,7 +99,8 @@ DIAGNOSTICS = '/diagnostics'
 CLOCK = '/clock'
 ROBOT_DESCRIPTION = 'robot_description'
 PAYLOAD = 'payload'  # geometry_msgs/Inertia, latched: the load on link 6 (identify)
-TASK_TERMS = 'task_terms'
+TASK_TERMS_REQUEST = 'task_terms_request'  # std_msgs/Bool, latched (servo -> dynamics)
+SERVO_PLAN = '~/plan'
 TARGET_POSE = 'target_pose'
 SERVO_CARTESIAN_ERROR = '~/cartesian_error'
 BASE_FRAME = 'base_link'  # frame 0 of Table A1: the frame of every pose target
@@ -99,6 +111,10 @@ IDENTITY_TOOL = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)  # tool_offset: position [m]
 # base_link; the singularity measures (wrist |sin q5|, elbow |cos(q3 + psi)|, shoulder |r| [m])
 # and delta^2 of the task terms used.
 CARTESIAN_ERROR_BLOCKS = (('e', 6), ('edot', 6), ('measures', 3), ('damping', 1))
+# ~/plan: the reference swapped in last, published once per swap (latched). seq: how many
+# plans were swapped in so far; cartesian: 1 for a target's plan, 0 for a joint one; start
+# and end: the times [s] (joint-state stamps) the plan starts and reaches its end.
+PLAN_BLOCKS = (('seq', 1), ('cartesian', 1), ('start', 1), ('end', 1))
 
 STREAM_PUB_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
 GOAL_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)

@@ -1,51 +1,71 @@
 """
-The ``task_terms`` message as plain arrays: the configuration-only task-space terms
-(:class:`puma560_dynamics.operational.TaskTerms`) and the time of the configuration they
-were computed at, in one flat float64 array with labelled blocks. No ROS here: the node
-wraps ``data`` and ``layout()`` in a std_msgs/Float64MultiArray exactly as
-:mod:`puma560_control.wire.terms_msg` does for ``dynamics_terms`` (``layout.dim``: one
-MultiArrayDimension per block with its ``label``, ``size`` = number of values and
-``stride`` = offset of the block in ``data``; ``layout.data_offset = 0``).
+The task blocks of ``dynamics_terms`` as plain arrays: the configuration-only task-space
+terms (:class:`puma560_dynamics.operational.TaskTerms`) at the message's q, and what they
+were computed for (:class:`TaskSource`: the tool offset and the damping schedule). No ROS
+here: :mod:`puma560_control.wire.terms_msg` appends these blocks, in this order, after the
+joint-space ones (stamp, q, A, B, C, g) while a Cartesian target is active; without them
+the message is the joint-space one alone.
 
-    label     size  content
-    stamp        1  time the configuration was measured [s] (the joint state's stamp)
-    q            6  configuration [rad]
-    J           36  geometric Jacobian of the tool frame, row-major; rows v [m/rad], omega [1]
-    Jbar        36  A^-1 J^T Lambda_delta, row-major (J^-1 when damping = 0) [rad/m; 1]
-    Lambda      36  Lambda_delta = (J A^-1 J^T + damping N)^-1, row-major [kg, kg m, kg m^2]
-    D           90  6 x 15, row-major: Jd qd = D [qd qd] + E [qd^2], columns in eq. 1's order
-    E           36  6 x 6, row-major
-    measures     3  singularity measures: wrist |sin q5|, elbow |cos(q3 + psi)|, shoulder |r| [m]
-    damping      1  delta^2 [-] used in Lambda_delta (0: the exact Lambda)
+    label          size  content
+    J                36  geometric Jacobian of the tool frame, row-major; rows v [m/rad],
+                         omega [1]
+    Jbar             36  A^-1 J^T Lambda_delta, row-major (J^-1 when damping = 0) [rad/m; 1]
+    Lambda           36  Lambda_delta = (J A^-1 J^T + damping N)^-1, row-major
+                         [kg, kg m, kg m^2]
+    D                90  6 x 15, row-major: Jd qd = D [qd qd] + E [qd^2], columns in eq. 1's
+                         order
+    E                36  6 x 6, row-major
+    measures          3  singularity measures: wrist |sin q5|, elbow |cos(q3 + psi)|,
+                         shoulder |r| [m]
+    damping           1  delta^2 [-] used in Lambda_delta (0: the exact Lambda)
+    tool             12  T_6t[:3, :4] row-major: the tool offset the terms are for [1; m]
+    damping_onset     3  the onset of the damping schedule (wrist, elbow, shoulder [m])
+    max_damping       1  delta at a singularity [-]
 
-245 values (1960 bytes) at 250 Hz. The servo pairs them with the ``dynamics_terms`` of the same
-configuration (B, C, g), which it already receives.
+254 values (2032 bytes) at 250 Hz. The last three blocks are the servo's cheap trust check:
+the terms are used only if they were computed for the servo's own tool offset and damping
+schedule (:func:`source_mismatch`, a comparison of 16 numbers), never by re-computing J.
 """
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from puma560_control.wire.blocks import (
-    blocks_layout,
-    check_arrays,
-    check_layout,
-    check_symmetric_pd,
-    split,
-)
+from puma560_control.wire.blocks import check_arrays, check_symmetric_pd
 
 if TYPE_CHECKING:
     from puma560_dynamics.operational import TaskTerms
 
-__all__ = ['BLOCKS', 'SIZE', 'layout', 'pack', 'unpack', 'check']
+__all__ = ['BLOCKS', 'SIZE', 'TaskSource', 'check', 'data', 'from_parts', 'source_mismatch']
 
-BLOCKS = (('stamp', 1), ('q', 6), ('J', 36), ('Jbar', 36), ('Lambda', 36), ('D', 90),
-          ('E', 36), ('measures', 3), ('damping', 1))  # fmt: skip
+BLOCKS = (('J', 36), ('Jbar', 36), ('Lambda', 36), ('D', 90), ('E', 36), ('measures', 3),
+          ('damping', 1), ('tool', 12), ('damping_onset', 3), ('max_damping', 1))  # fmt: skip
 SIZE = sum(n for _, n in BLOCKS)
 _SHAPES = {'q': (6,), 'J': (6, 6), 'Jbar': (6, 6), 'Lambda': (6, 6), 'D': (6, 15),
            'E': (6, 6), 'measures': (3,)}  # fmt: skip
+SOURCE_TOLERANCE = 1e-12  # the same parameters give the same numbers: only rounding allowed
+
+
+class TaskSource(NamedTuple):
+    """What task terms were computed for: tool (4, 4) T_6t [1; m], damping_onset (3,)
+    (wrist, elbow, shoulder [m]), max_damping [-]."""
+
+    tool: np.ndarray
+    damping_onset: np.ndarray
+    max_damping: float
+
+    @classmethod
+    def of(cls, tool, damping_onset, max_damping) -> TaskSource:
+        """From a (4, 4) tool transform (None: identity), 3 onsets and delta."""
+        T = np.eye(4) if tool is None else np.asarray(tool, dtype=float)
+        return cls(T, np.asarray(tuple(damping_onset), dtype=float), float(max_damping))
+
+    def values(self) -> np.ndarray:
+        """The tool, damping_onset and max_damping blocks (16,)."""
+        return np.concatenate([np.ravel(self.tool[:3, :4]), self.damping_onset,
+                               [self.max_damping]])  # fmt: skip
 
 
 def _task_terms_type():
@@ -57,9 +77,16 @@ def _task_terms_type():
     return TaskTerms
 
 
-def layout() -> list[tuple[str, int, int]]:
-    """The blocks as (label, size, stride) with stride the offset in ``data``."""
-    return blocks_layout(BLOCKS)
+def source_mismatch(got: np.ndarray, own: np.ndarray) -> str | None:
+    """The reason task terms computed for the source values ``got`` (16,) are not for
+    ``own`` (:meth:`TaskSource.values`), or None when they are."""
+    if got.shape == own.shape and np.abs(got - own).max() <= SOURCE_TOLERANCE:
+        return None
+    if np.abs(got[:12] - own[:12]).max() > SOURCE_TOLERANCE:
+        return ('computed for another tool frame: dynamics_node and servo_node have '
+                'different tool_offset')
+    return ('computed for another damping schedule: dynamics_node and servo_node have '
+            'different damping_onset or max_damping')
 
 
 def check(terms: TaskTerms, stamp: float) -> None:
@@ -90,45 +117,25 @@ def check(terms: TaskTerms, stamp: float) -> None:
             raise ValueError(f'J Jbar differs from I by {err:.3g} with damping 0')
 
 
-def pack(terms: TaskTerms, stamp: float) -> np.ndarray:
-    """The (SIZE,) float64 data of a message (after :func:`check`)."""
-    check(terms, stamp)
-    return np.concatenate([[float(stamp)], np.ravel(terms.q), np.ravel(terms.J),
-                           np.ravel(terms.Jbar), np.ravel(terms.Lambda), np.ravel(terms.D),
-                           np.ravel(terms.E), np.ravel(terms.measures),
-                           [float(terms.damping)]]).astype(np.float64)  # fmt: skip
+def data(terms: TaskTerms, source: TaskSource) -> np.ndarray:
+    """The task blocks (SIZE,) float64 of terms computed for ``source``."""
+    return np.concatenate([np.ravel(terms.J), np.ravel(terms.Jbar), np.ravel(terms.Lambda),
+                           np.ravel(terms.D), np.ravel(terms.E), np.ravel(terms.measures),
+                           [float(terms.damping)], source.values()]).astype(np.float64)
 
 
-def unpack(data, dims=None, data_offset: int = 0) -> tuple[TaskTerms, float]:
-    """
-    (terms, stamp) from a message's data (SIZE,) and, if given, its layout ``dims`` (a
-    sequence of (label, size, stride)) and data_offset; ValueError with the reason if the
-    layout is not :func:`layout`'s or the terms fail :func:`check`.
-    """
-    expected = layout()
-    if dims is not None:
-        try:
-            got = [(str(lb), int(sz), int(st)) for lb, sz, st in dims]
-        except (TypeError, ValueError):
-            raise ValueError('dims must be a sequence of (label, size, stride)') from None
-        check_layout(got, data_offset, expected)
-    try:
-        a = np.asarray(data, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f'data must be numbers: {exc}') from None
-    if a.shape != (SIZE,):
-        raise ValueError(f'expected {SIZE} values, got shape {a.shape}')
-    parts = split(a, expected)
+def from_parts(parts: dict[str, np.ndarray], q: np.ndarray) -> tuple[TaskTerms, np.ndarray]:
+    """(TaskTerms at q, the source values (16,)) from the blocks of a message (views of one
+    array the caller owns: no copies)."""
     terms = _task_terms_type()(
-        q=parts['q'].copy(),
-        J=parts['J'].reshape(6, 6).copy(),
-        Jbar=parts['Jbar'].reshape(6, 6).copy(),
-        Lambda=parts['Lambda'].reshape(6, 6).copy(),
-        D=parts['D'].reshape(6, 15).copy(),
-        E=parts['E'].reshape(6, 6).copy(),
-        measures=parts['measures'].copy(),
+        q=q,
+        J=parts['J'].reshape(6, 6),
+        Jbar=parts['Jbar'].reshape(6, 6),
+        Lambda=parts['Lambda'].reshape(6, 6),
+        D=parts['D'].reshape(6, 15),
+        E=parts['E'].reshape(6, 6),
+        measures=parts['measures'],
         damping=float(parts['damping'][0]),
     )
-    stamp = float(parts['stamp'][0])
-    check(terms, stamp)
-    return terms, stamp
+    src = np.concatenate([parts['tool'], parts['damping_onset'], parts['max_damping']])
+    return terms, src

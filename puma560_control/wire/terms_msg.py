@@ -1,6 +1,8 @@
 """
 The ``dynamics_terms`` message: A(q), B(q), C(q), g(q) and the configuration and time they
-were computed at, in one std_msgs/Float64MultiArray with labelled blocks.
+were computed at, in one std_msgs/Float64MultiArray with labelled blocks; while a Cartesian
+target is active, the task-space terms at the same q follow in the same message
+(:mod:`puma560_control.wire.task_terms`): one configuration message, one stamp.
 
 Layout (``layout.data_offset = 0``; ``layout.dim`` lists the blocks in order, each with its
 ``label``, ``size`` = number of values and ``stride`` = offset of the block in ``data``):
@@ -12,9 +14,12 @@ Layout (``layout.data_offset = 0``; ``layout.dim`` lists the blocks in order, ea
     B         90  Coriolis matrix 6 x 15, row-major, columns in the [qd qd] order [kg m^2]
     C         36  centrifugal matrix, row-major [kg m^2]
     g          6  gravity torques [N m]
+    (J ... max_damping: the task blocks of :mod:`task_terms`, only with task terms)
 
-:func:`pack_terms` and :func:`unpack_terms` are the one pair both ends use;
-:func:`check_terms` (pure numpy) is what the servo applies before trusting a message.
+175 values (1400 bytes), or 429 (3432 bytes) with the task blocks. :func:`pack_terms` and
+:func:`unpack_terms` are the pair both ends use for whole messages; :class:`TermsReader`
+is the servo's fast path for serialized ones (the layout compared as bytes with the two
+expected ones); :func:`parse` checks the values of either.
 """
 
 from __future__ import annotations
@@ -22,8 +27,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from rclpy.serialization import serialize_message
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
+from puma560_control.wire import task_terms as task_msg
 from puma560_control.wire.blocks import (
     blocks_layout,
     check_arrays,
@@ -32,19 +39,23 @@ from puma560_control.wire.blocks import (
     split,
 )
 
-__all__ = ['BLOCKS', 'DynamicsTerms', 'pack_terms', 'terms_data', 'unpack_terms', 'check_terms']
+__all__ = ['BLOCKS', 'TASK_BLOCKS', 'LAYOUT', 'TASK_LAYOUT', 'DynamicsTerms', 'TermsReader',
+           'pack_terms', 'terms_data', 'unpack_terms', 'parse', 'check_terms']
 
 BLOCKS = (('stamp', 1), ('q', 6), ('A', 36), ('B', 90), ('C', 36), ('g', 6))
+TASK_BLOCKS = BLOCKS + task_msg.BLOCKS
+LAYOUT = blocks_layout(BLOCKS)
+TASK_LAYOUT = blocks_layout(TASK_BLOCKS)
 _SIZE = sum(n for _, n in BLOCKS)
-_LAYOUT = blocks_layout(BLOCKS)
+_TASK_SIZE = _SIZE + task_msg.SIZE
 
 
 @dataclass(frozen=True)
 class DynamicsTerms:
     """Configuration-dependent terms: stamp [s], q (6,), A (6,6), B (6,15), C (6,6), g (6,);
-    and, from a configuration node in the same process that computes them, the task-space
-    terms at the same q (:class:`puma560_dynamics.operational.TaskTerms`; None otherwise:
-    over topics they travel as their own ``task_terms`` message, :mod:`task_terms`)."""
+    with task terms, ``task`` (:class:`puma560_dynamics.operational.TaskTerms` at the same q)
+    and ``source`` (16,): what they were computed for (:meth:`task_terms.TaskSource.values`);
+    None otherwise."""
 
     stamp: float
     q: np.ndarray
@@ -53,6 +64,7 @@ class DynamicsTerms:
     C: np.ndarray
     g: np.ndarray
     task: object = None
+    source: np.ndarray | None = None
 
 
 def check_terms(A, B, C, g, q, stamp) -> None:
@@ -65,38 +77,122 @@ def check_terms(A, B, C, g, q, stamp) -> None:
     check_symmetric_pd('A', A)
 
 
-def terms_data(A, B, C, g, q, stamp: float) -> np.ndarray:
+def terms_data(A, B, C, g, q, stamp: float, task=None,
+               source: task_msg.TaskSource | None = None) -> np.ndarray:  # fmt: skip
     """The message's ``data`` (the layout's order) for terms computed at configuration q
-    [rad] measured at ``stamp`` [s]."""
-    return np.concatenate([[float(stamp)], np.ravel(q), np.ravel(A), np.ravel(B), np.ravel(C),
-                           np.ravel(g)])  # fmt: skip
+    [rad] measured at ``stamp`` [s]; with ``task`` (TaskTerms) and its ``source``, the task
+    blocks too."""
+    parts = [[float(stamp)], np.ravel(q), np.ravel(A), np.ravel(B), np.ravel(C), np.ravel(g)]
+    if task is not None:
+        parts.append(task_msg.data(task, source))
+    return np.concatenate(parts)
 
 
-def pack_terms(A, B, C, g, q, stamp: float) -> Float64MultiArray:
-    """The message for terms computed at configuration q [rad] measured at ``stamp`` [s]."""
+def pack_terms(A, B, C, g, q, stamp: float, task=None,
+               source: task_msg.TaskSource | None = None) -> Float64MultiArray:  # fmt: skip
+    """The message for terms computed at configuration q [rad] measured at ``stamp`` [s]
+    (with the task blocks when ``task`` is given)."""
     msg = Float64MultiArray()
     msg.layout.dim = [MultiArrayDimension(label=label, size=size, stride=stride)
-                      for label, size, stride in _LAYOUT]  # fmt: skip
+                      for label, size, stride in (LAYOUT if task is None else TASK_LAYOUT)]
     msg.layout.data_offset = 0
-    msg.data = terms_data(A, B, C, g, q, stamp).tolist()
+    msg.data = terms_data(A, B, C, g, q, stamp, task, source).tolist()
     return msg
+
+
+def parse(data: np.ndarray) -> DynamicsTerms:
+    """
+    The terms in ``data`` (175,) or (429,) float64 (the joint-space blocks, or all): views
+    of ``data``, which the caller hands over (a fresh array: nothing else may write it).
+    ValueError with the reason unless the values pass :func:`check_terms` and, for the task
+    blocks, :func:`task_terms.check`. Whether the task terms are the servo's own (their
+    source) is the servo's check.
+    """
+    if data.shape == (_SIZE,):
+        layout = LAYOUT
+    elif data.shape == (_TASK_SIZE,):
+        layout = TASK_LAYOUT
+    else:
+        raise ValueError(f'expected {_SIZE} or {_TASK_SIZE} values, got {data.shape[0]}')
+    parts = split(data, layout)
+    stamp = float(parts['stamp'][0])
+    q = parts['q']
+    task = source = None
+    if layout is TASK_LAYOUT:
+        task, source = task_msg.from_parts(parts, q)
+    t = DynamicsTerms(stamp=stamp, q=q, A=parts['A'].reshape(6, 6),
+                      B=parts['B'].reshape(6, 15), C=parts['C'].reshape(6, 6), g=parts['g'],
+                      task=task, source=source)  # fmt: skip
+    check_terms(t.A, t.B, t.C, t.g, t.q, t.stamp)
+    if task is not None:
+        task_msg.check(task, stamp)
+        if not np.isfinite(source).all():
+            raise ValueError('the task terms source (tool, damping_onset, max_damping) '
+                             'contains NaN or infinite values')
+    return t
 
 
 def unpack_terms(msg: Float64MultiArray) -> DynamicsTerms:
     """Parse and check a ``dynamics_terms`` message; ValueError with the reason if bad."""
-    check_layout([(d.label, d.size, d.stride) for d in msg.layout.dim], msg.layout.data_offset,
-                 _LAYOUT)  # fmt: skip
-    data = np.asarray(msg.data, dtype=float)
-    if data.shape != (_SIZE,):
-        raise ValueError(f'expected {_SIZE} values, got {data.shape[0]}')
-    parts = split(data, _LAYOUT)
-    t = DynamicsTerms(
-        stamp=float(parts['stamp'][0]),
-        q=parts['q'].copy(),
-        A=parts['A'].reshape(6, 6).copy(),
-        B=parts['B'].reshape(6, 15).copy(),
-        C=parts['C'].reshape(6, 6).copy(),
-        g=parts['g'].copy(),
-    )
-    check_terms(t.A, t.B, t.C, t.g, t.q, t.stamp)
-    return t
+    got = [(d.label, d.size, d.stride) for d in msg.layout.dim]
+    check_layout(got, msg.layout.data_offset, TASK_LAYOUT if len(got) > len(LAYOUT) else LAYOUT)
+    return parse(np.array(msg.data, dtype=float))
+
+
+def _significant(raw: bytes, n_dims: int) -> np.ndarray:
+    """Mask (bool per byte) of the bytes before ``data`` in a serialized Float64MultiArray
+    with ``n_dims`` dims that carry information: not the CDR alignment padding (which the
+    middleware leaves uninitialized) nor the encapsulation options."""
+    mask = np.ones(len(raw), dtype=bool)
+    mask[2:4] = False
+
+    def pad_to(pos: int, n: int) -> int:
+        end = pos + (-(pos - 4)) % n
+        mask[pos:end] = False
+        return end
+
+    def u32(pos: int) -> int:
+        return int.from_bytes(raw[pos:pos + 4], 'little')
+
+    pos = 8  # after the header and the dim count
+    for _ in range(n_dims):
+        pos = pad_to(pos, 4)
+        pos += 4 + u32(pos)  # label
+        pos = pad_to(pos, 4) + 8  # size, stride
+    pos = pad_to(pos, 4) + 4  # data_offset
+    pos = pad_to(pos, 4) + 4  # data length
+    pos = pad_to(pos, 8)
+    return mask[:pos]
+
+
+class TermsReader:
+    """
+    The servo's fast path for a serialized ``dynamics_terms``: :meth:`read` compares the
+    bytes before ``data`` (CDR header, layout, length; not the padding) with those of the
+    two expected layouts, serialized once, and returns the values (a fresh (175,) or (429,)
+    array), or None when they differ (the caller then deserializes and
+    :func:`unpack_terms` gives the reason).
+    """
+
+    def __init__(self):
+        self._heads = []
+        for layout in (LAYOUT, TASK_LAYOUT):
+            n = sum(size for _, size, _ in layout)
+            msg = Float64MultiArray(data=[0.0] * n)
+            msg.layout.dim = [MultiArrayDimension(label=lb, size=sz, stride=st)
+                              for lb, sz, st in layout]  # fmt: skip
+            raw = serialize_message(msg)
+            mask = _significant(raw, len(layout))
+            if len(mask) != len(raw) - 8 * n:
+                raise ValueError('dynamics_terms: unexpected serialized layout')
+            head = np.frombuffer(raw, dtype=np.uint8, count=len(mask))
+            self._heads.append((len(raw), len(mask), mask, head[mask].tobytes()))
+
+    def read(self, raw: bytes) -> np.ndarray | None:
+        """The values of a serialized message in one of the expected layouts, else None."""
+        for size, offset, mask, head in self._heads:
+            if len(raw) == size:
+                got = np.frombuffer(raw, dtype=np.uint8, count=offset)[mask].tobytes()
+                if got == head:
+                    return np.frombuffer(raw, dtype='<f8', offset=offset).copy()
+        return None

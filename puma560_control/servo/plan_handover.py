@@ -1,0 +1,126 @@
+"""
+Planning off the period's thread (:class:`PlanHandover`): the hand-over between the thread
+that plans targets and long joint goals and the thread that runs the periods. No ROS.
+
+    handover.submit(request)          # a validated target or goal (the newest wins)
+    request = handover.take(timeout)  # the planning thread: the newest, once
+    handover.offer(ready)             # ... its plan, to swap in at ready.t_swap
+    handover.wait_idle(timeout)       # ... until the period's thread took or dropped it
+    handover.ready                    # the period's thread: a plan waiting for its period
+
+A plan is made from the active reference's state at a future time t_swap (the latest
+state's stamp + the lead), so that it starts where the active reference will be then; the
+period's thread keeps the active reference until the first period at or after t_swap and
+swaps the plan in there, without a jump (both references agree at t_swap in q, qd, qdd, or
+pose, twist and its rate). A plan that arrives after that period (it took longer than the
+lead) is late: it would start behind the reference, so it is planned again from a new
+t_swap, unless a newer request is waiting (which wins). A request replaced by a newer one
+before it was taken is never planned (``superseded``). One plan is in flight at a time:
+the next request is taken only once the previous plan was swapped in or dropped, so every
+plan starts from the reference that will be active at its t_swap.
+"""
+
+from __future__ import annotations
+
+import threading
+from typing import NamedTuple
+
+__all__ = ['PlanRequest', 'ReadyPlan', 'PlanHandover']
+
+
+class PlanRequest(NamedTuple):
+    """kind: 'pose' (item: a PoseTarget) or 'goal' (item: a Goal); seq: its number (1, 2,
+    ...); replans: how many times it was planned late before."""
+
+    kind: str
+    item: object
+    seq: int
+    replans: int = 0
+
+
+class ReadyPlan(NamedTuple):
+    """The plan ``traj`` of ``request``, from the state at t_swap [s] of the reference
+    ``base`` (the active one when it was planned; a plan whose base is no longer active is
+    dropped)."""
+
+    request: PlanRequest
+    traj: object
+    t_swap: float
+    base: object
+
+
+class PlanHandover:
+    """The slots between the two threads (module docstring). ``superseded``: requests
+    replaced before they were planned; ``late``: plans re-made because they came late."""
+
+    def __init__(self):
+        self._cond = threading.Condition()
+        self.pending: PlanRequest | None = None
+        self.ready: ReadyPlan | None = None  # read by the period's thread without the lock
+        self.in_flight: PlanRequest | None = None
+        self.seq = 0
+        self.superseded = 0
+        self.late = 0
+        self.closed = False
+
+    def submit(self, kind: str, item) -> int:
+        """A new request (the newest wins over one not yet taken); its seq."""
+        with self._cond:
+            if self.pending is not None:
+                self.superseded += 1
+            self.seq += 1
+            self.pending = PlanRequest(kind, item, self.seq)
+            self._cond.notify_all()
+            return self.seq
+
+    def take(self, timeout: float | None = None) -> PlanRequest | None:
+        """The planning thread: the newest request, once it may be planned (none in flight),
+        or None after ``timeout`` [s] or when closed."""
+        with self._cond:
+            ok = self._cond.wait_for(lambda: self.closed or (self.pending is not None
+                                                             and self.in_flight is None),
+                                     timeout)  # fmt: skip
+            if not ok or self.closed:
+                return None
+            req, self.pending = self.pending, None
+            self.in_flight = req
+            return req
+
+    def offer(self, ready: ReadyPlan) -> None:
+        """The planning thread: the plan of the request in flight, ready to swap in."""
+        self.ready = ready
+
+    def finish(self) -> None:
+        """The request in flight is done with (rejected, swapped in or dropped)."""
+        with self._cond:
+            self.in_flight = None
+            self._cond.notify_all()
+
+    def wait_idle(self, timeout: float | None = None) -> bool:
+        """The planning thread: wait until the offered plan was taken or dropped (False
+        after ``timeout`` [s] or when closed)."""
+        with self._cond:
+            return self._cond.wait_for(lambda: self.closed or self.ready is None, timeout) \
+                and not self.closed  # fmt: skip
+
+    def settle(self, replan: PlanRequest | None = None) -> None:
+        """The period's thread: the ready plan was taken or dropped; ``replan``: plan this
+        request again (a late plan), unless a newer request is waiting."""
+        with self._cond:
+            self.ready = None
+            if replan is not None and self.pending is None:
+                self.late += 1
+                self.pending = replan._replace(replans=replan.replans + 1)
+            self._cond.notify_all()
+
+    @property
+    def pose_pending(self) -> bool:
+        """A target waits, is being planned or waits for its period."""
+        return any(r is not None and r.kind == 'pose'
+                   for r in (self.pending, self.in_flight))  # fmt: skip
+
+    def close(self) -> None:
+        """Wake and stop the planning thread (its take and wait_idle return)."""
+        with self._cond:
+            self.closed = True
+            self._cond.notify_all()
