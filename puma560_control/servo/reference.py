@@ -168,9 +168,13 @@ class ActiveReference:
         return lines
 
     def emit(self, lines) -> None:
-        """Log (level, text) lines."""
+        """Log (level, text) lines (one call site per level: rclpy's logger refuses one
+        site logging at two severities)."""
         for level, text in lines:
-            getattr(self.log, level)(text)
+            if level == 'warn':
+                self.log.warn(text)
+            else:
+                self.log.info(text)
 
     def plan_pose(self, target: PoseTarget, t: float, q: np.ndarray) -> CartesianTrajectory:
         """The plan of a validated target from the active reference's state at t [s]; not
