@@ -272,3 +272,22 @@ def test_send_goal_pose_arguments():
                 ['--pose', 'nan', '0.1', '0.4', '0', '0', '0', '1'], []):  # fmt: skip
         with pytest.raises(SystemExit):
             parse_args(bad)
+
+
+def test_send_goal_pose_wait_judges_settling_against_the_plan():
+    """send_goal --pose --wait: the target's plan is the first Cartesian ~/plan newer than
+    the one latched before sending; the arm counts as settled only once the states' stamp
+    has passed that plan's end, not when the pose is met on the way (a long path passing
+    through it, or the start already there)."""
+    from puma560_control.tools.send_goal import plan_of_target, settled_on_plan
+
+    plans = [(3.0, 1.0, 1.0, 2.0), (4.0, 0.0, 5.0, 6.0), (5.0, 1.0, 7.0, 9.5)]
+    assert plan_of_target(plans, 3.0) == plans[2]  # not the joint one, not the old one
+    assert plan_of_target(plans, 5.0) is None
+    still = np.zeros(6)
+    tol = (1e-3, 1e-3, 0.01)
+    assert not settled_on_plan(None, 10.0, 0.0, 0.0, still, *tol)  # no plan seen yet
+    assert not settled_on_plan(plans[2], 9.0, 0.0, 0.0, still, *tol)  # on the way
+    assert settled_on_plan(plans[2], 9.5, 0.0, 0.0, still, *tol)
+    assert not settled_on_plan(plans[2], 9.6, 2e-3, 0.0, still, *tol)  # off the pose
+    assert not settled_on_plan(plans[2], 9.6, 0.0, 0.0, np.full(6, 0.02), *tol)  # moving

@@ -23,12 +23,15 @@ frame (position [m], quaternion x y z w) in ``--frame`` (``base_link``, frame 0 
 the only frame the servo accepts by default). The servo plans the time-optimal straight
 line itself, so there is no ``--time``. The zero pose is wrist-singular: from there the
 servo refuses a target (reason ``start``); move away with a joint goal first. With
-``--wait`` it follows the joint states, computes the tool pose by forward kinematics
-(``--tool-offset X Y Z QX QY QZ QW``, the servo's ``tool_offset``; default none) and waits
-until it is within ``--tolerance-mm`` and ``--tolerance-deg`` of the target with every joint
-slower than ``--settle-speed-deg`` per second, then prints the final position and
-orientation error; it exits 1 at once if the servo logs that it rejected the target (its
-reason is printed), or after ``--timeout`` seconds.
+``--wait`` it judges settling against the servo's plan: it follows the servo's ``~/plan``
+(latched: the plan swapped in last, its start and end time) and waits for the target's plan
+(a newer Cartesian one than before sending), then until the joint states' stamp has passed
+the plan's end and the tool pose, by forward kinematics (``--tool-offset X Y Z QX QY QZ
+QW``, the servo's ``tool_offset``; default none), is within ``--tolerance-mm`` and
+``--tolerance-deg`` of the target with every joint slower than ``--settle-speed-deg`` per
+second, then prints the final position and orientation error; a pose passed on the way
+along a long path is not taken for the end. It exits 1 at once if the servo logs that it
+rejected the target (its reason is printed), or after ``--timeout`` seconds.
 
 It imports only the shared contract (no node, no model; the kinematics only for
 ``--pose --wait``): a CLI that starts quickly.
@@ -47,6 +50,7 @@ from rcl_interfaces.msg import Log
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
 from puma560_control.servo.state_input import JointStateInput
@@ -57,14 +61,16 @@ from puma560_control.wire.contract import (
     JOINT_NAMES,
     JOINT_STATES_DECIMATED,
     JOINT_TRAJECTORY,
+    LATCHED_QOS,
     POSE_QOS,
+    SERVO_PLAN,
     TARGET_POSE,
     pose_msg,
     stream_qos,
     trajectory_msg,
 )
 
-__all__ = ['main', 'parse_args']
+__all__ = ['main', 'parse_args', 'plan_of_target', 'settled_on_plan']
 
 
 class _Points(argparse.Action):
@@ -145,6 +151,11 @@ def main(argv=None) -> int:
         if args.pose is not None:
             pub = pose_pub  # wait for the servo's target_pose subscription below
         state = JointStateInput(JOINT_NAMES)
+        plans: list = []  # the servo's ~/plan messages (the latched one first)
+        if args.pose is not None and args.wait:  # subscribed early: the latched plan arrives
+            node.create_subscription(Float64MultiArray,
+                                     f'/{args.servo}/{SERVO_PLAN.removeprefix("~/")}',
+                                     lambda m: plans.append(tuple(m.data)), LATCHED_QOS)
         running = []
         qos = stream_qos('best_effort')
         error_sub = node.create_subscription(JointState, f'/{args.servo}/error',
@@ -164,7 +175,7 @@ def main(argv=None) -> int:
             _spin(node)
         node.destroy_subscription(error_sub)
         if args.pose is not None:
-            return _send_pose(node, pose_pub, args, state, deadline)
+            return _send_pose(node, pose_pub, args, state, deadline, plans)
         pub.publish(trajectory_msg(args.points, args.times))
         log.info(f'sent a goal of {len(args.points)} point(s) over {args.times[-1]:g} s')
         if not args.wait:
@@ -197,8 +208,25 @@ def main(argv=None) -> int:
         rclpy.try_shutdown()
 
 
-def _send_pose(node: Node, pub, args, state: JointStateInput, deadline: float) -> int:
-    """Publish the --pose target; with --wait, follow the arm until it holds the pose."""
+def plan_of_target(plans, seq_before: float) -> tuple | None:
+    """The first ~/plan (seq, cartesian, start [s], end [s]) newer than ``seq_before`` that
+    is Cartesian: the target's (the servo plans the newest target; a joint goal from
+    another client would be joint), or None."""
+    return next((p for p in plans if p[0] > seq_before and p[1] == 1.0), None)
+
+
+def settled_on_plan(plan, stamp: float, dp: float, do: float, qd, tol_p: float, tol_o: float,
+                    speed: float) -> bool:  # fmt: skip
+    """Whether the arm holds the target: its plan known and over at the state's ``stamp``
+    [s], the tool within tol_p [m] and tol_o [rad] (dp, do), every joint slower than speed."""
+    return (plan is not None and stamp >= plan[3] and dp < tol_p and do < tol_o
+            and bool(np.all(np.abs(qd) < speed)))  # fmt: skip
+
+
+def _send_pose(node: Node, pub, args, state: JointStateInput, deadline: float,
+               plans: list) -> int:  # fmt: skip
+    """Publish the --pose target; with --wait, follow the arm until it holds the pose at
+    the end of the servo's plan."""
     log = node.get_logger()
     verdicts: list[str] = []
     servo = args.servo
@@ -217,6 +245,11 @@ def _send_pose(node: Node, pub, args, state: JointStateInput, deadline: float) -
         node.create_subscription(JointState, args.state_topic, state.accept,
                                  stream_qos('best_effort'))  # fmt: skip
     position, orientation = args.pose[:3], args.pose[3:]
+    if args.wait:  # the latched plan, if the servo has one, before sending
+        settle = time.monotonic() + 0.5
+        while not plans and time.monotonic() < settle:
+            _spin(node, 0.05)
+    seq_before = plans[-1][0] if plans else 0.0
     sent_at.append(time.time())  # the servo's log stamps are ROS time = wall time
     pub.publish(pose_msg(position, orientation, args.frame))
     log.info(f'sent a target: position {position} m, orientation {orientation} in '
@@ -243,16 +276,19 @@ def _send_pose(node: Node, pub, args, state: JointStateInput, deadline: float) -
             return 1
         if not state.valid:
             continue
+        plan = plan_of_target(plans, seq_before)
         T = kin.fk(state.q)
         dp = float(np.linalg.norm(T[:3, 3] - p_goal))
         do = quat_angle(quat_from_matrix(T[:3, :3]), o_goal)
-        if dp < tol_p and do < tol_o and np.all(np.abs(state.qd) < speed):
+        if settled_on_plan(plan, state.stamp, dp, do, state.qd, tol_p, tol_o, speed):
             print(f'settled: tool pose error {1e3 * dp:.4f} mm, {np.rad2deg(do):.5f} deg; '
                   'position [m] ' + ' '.join(f'{x:.5f}' for x in T[:3, 3]) + '; joints [deg] '
                   + ' '.join(f'{x:.3f}' for x in np.rad2deg(state.q)))  # fmt: skip
             return 0
-    log.error('the arm did not reach the target within the timeout'
-              + ('' if verdicts else ' (no verdict of the servo seen)'))
+    seen = '' if verdicts else ' (no verdict of the servo seen)'
+    if plan_of_target(plans, seq_before) is None:
+        seen += f' (no plan of the target on /{servo}/plan)'
+    log.error('the arm did not reach the target within the timeout' + seen)
     return 1
 
 
