@@ -168,7 +168,8 @@ def timings(rounds: int) -> dict[str, float]:
         core = _core(**config)
         core.accept_state_values(Q0.copy(), np.zeros(6), 0)
         core.take_terms(DynamicsTerms(0.0, Q0, *model.terms(Q0), task_terms(kin, model.A(Q0),
-                                                                            Q0)))  # fmt: skip
+                                                                            Q0),
+                                      source.values()))  # fmt: skip
         core.stale_after = 1e9  # the same terms all along (the timing is of the period)
         joint_goal = validate_goal(NAMES, [TrajectoryPoint(list(Q0 + 0.3), [], [], 2.0)], NAMES,
                                    PUMA560_LIMITS)  # fmt: skip

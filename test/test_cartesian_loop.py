@@ -84,6 +84,9 @@ def test_reaches_the_target(motion):
     assert math.degrees(quat_angle(rec['orientation'][-1], tgt.orientation)) < 0.01
     assert np.isfinite(rec['command']).all()
     assert not rec['saturated'].any()
+    # on the configuration node's task terms, never local ones (none refused)
+    assert loop.core.stats['task_local_evaluations'] == 0
+    assert loop.core.stats['rejected_task_terms'] == 0
 
 
 def test_stays_on_the_straight_line(motion):

@@ -30,6 +30,7 @@ from puma560_control.servo.cartesian_trajectory import (
 from puma560_control.servo.servo_core import TRACKING, Log, ServoConfig, ServoCore
 from puma560_control.servo.trajectory import PUMA560_LIMITS, Goal, JointLimits, Trajectory
 from puma560_control.sim.plant import Plant, PlantConfig
+from puma560_control.wire.task_terms import TaskSource
 from puma560_control.wire.terms_msg import DynamicsTerms
 from puma560_dynamics import ExplicitModel
 from puma560_dynamics.friction import STICTION_VELOCITY, VISCOUS_FRICTION
@@ -93,6 +94,8 @@ class CartesianLoop:
         self.onset = onset
         self.max_damping = max_damping
         self.with_task_terms = bool(task_terms)
+        # what the task terms are computed for: carried with them, checked by the servo
+        self.task_source = TaskSource.of(self.kin.tool, onset, max_damping).values()
         config = ServoConfig(
             names=JOINT_NAMES, limits=joint_limits, natural_frequency=np.broadcast_to(
                 np.asarray(joint_wn, dtype=float), (6,)),
@@ -142,7 +145,8 @@ class CartesianLoop:
         A, B, C, g = self.model.terms(q)
         task = (task_terms(self.kin, A, q, self.onset, self.max_damping)
                 if self.with_task_terms else None)  # fmt: skip
-        self.core.take_terms(DynamicsTerms(self.time, q, A, B, C, g, task))
+        self.core.take_terms(DynamicsTerms(self.time, q, A, B, C, g, task,
+                                           None if task is None else self.task_source))
 
     def run_until(self, t_end: float) -> None:
         """Run periods until the loop time reaches t_end [s]."""
