@@ -60,17 +60,31 @@ time-optimal jerk-limited straight line of the tool point and a slerp of its ori
 within the ``cartesian_max_*`` limits, checked along the path by IK against the workspace,
 the singularities (``singularity_reject``), the joint position limits and the joint rate
 limits (slowed down up to ``max_replans`` times for the latter), and tracked with Khatib's
-operational-space law on the ``task_terms`` of the configuration node
+operational-space law on the task blocks of ``dynamics_terms``
 (``cartesian_tracking: operational``; gains ``cartesian_natural_frequency``,
 ``cartesian_damping`` per task axis x y z rx ry rz) or, as the baseline, by IK every period
 and the joint law (``cartesian_tracking: joint``). It ends holding the pose. Joint goals and
 targets replace each other without a jump. A rejected target is logged with its reason
 (``frame``, ``quaternion``, ``position``, ``state``, ``start``, ``unreachable``,
 ``singularity``, ``joint_limit``, ``joint_rate``, ``planning``: :data:`cartesian.REASONS`),
-throttled per reason, and changes nothing. Planning and checking a path costs about 3 ms in
-the callback (a period or three at 1 kHz), so targets streamed faster than some 50 Hz eat
-into the loop. ``task_terms`` older than ``stale_terms_s`` while a Cartesian reference is
-active: the servo evaluates them itself (logged once per episode) until fresh ones return.
+throttled per reason, and changes nothing.
+
+Planning off the loop (``planning: thread``, the default outside simulated time): the
+callback validates a target (or a joint goal of more than ``plan_inline_points`` points)
+and hands it to a planning thread, which plans it (about 3 ms) from the active reference's
+state ``plan_lead_s`` ahead; the period at that time swaps it in (no jump; the newest of
+several requests wins, none is planned twice; a late plan is planned again;
+:mod:`puma560_control.servo.plan_handover`). With ``use_sim_time`` (``planning: auto``) or
+``planning: inline`` it is planned in the callback and taken at once (deterministic
+lockstep). ``~/plan`` (std_msgs/Float64MultiArray, :data:`contract.PLAN_BLOCKS`, latched):
+the reference taken last, its start and end [s]; ``send_goal --pose --wait`` waits for it.
+
+Task terms: the servo asks for them on ``task_terms_request`` (std_msgs/Bool, latched)
+while a Cartesian target is pending or active (``task_terms_on_demand``; always otherwise),
+and dynamics_node adds them to ``dynamics_terms`` with the tool offset and damping
+schedule they were computed for, which the servo compares with its own. Task terms older
+than ``stale_terms_s`` while a Cartesian reference is active: the servo evaluates them itself
+(logged once per episode) until fresh ones return.
 While a Cartesian reference is active, ``~/reference`` and ``~/error`` carry its joint image
 (q + Jbar e, Jbar xd_d, Jbar (xdd_d - Jd qd); :mod:`servo_core`) and ``~/cartesian_error``
 (std_msgs/Float64MultiArray, labelled blocks :data:`contract.CARTESIAN_ERROR_BLOCKS`) the
@@ -81,8 +95,9 @@ Bad input (each counted and logged, throttled per reason; nothing else changes):
 ``joint_states`` with NaN/inf, wrong lengths, missing, duplicate or unknown names, or a stamp
 older than the last accepted (names in another order are mapped, not rejected);
 ``dynamics_terms`` with a wrong layout or sizes, non-finite values, or an A that is not
-symmetric positive definite; ``task_terms`` likewise, or computed for another tool offset
-or damping schedule than this servo's; goals and targets as above. Joint states in the
+symmetric positive definite; its task blocks likewise, or computed for another tool offset
+or damping schedule than this servo's (the joint-space blocks are still used); goals and
+targets as above. Joint states in the
 arm's own form take a compiled fast path
 (:func:`puma560_control.wire.cdr.read_joint_state`); any other goes
 through the complete checks, which give the reason if it is bad. A torque that comes out
