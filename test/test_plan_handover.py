@@ -188,3 +188,28 @@ def test_handover_close_wakes_the_planner():
     h.close()
     th.join(10.0)
     assert out == [None]
+
+
+def test_a_late_request_is_planned_with_a_doubled_lead():
+    """On a machine slower than the lead, a plan must not be late forever: each time a
+    request came late, its next plan looks twice as far ahead."""
+    core, _ = make_core()
+    for k in range(3):
+        period(core, 0.001 * k)
+    h = core.handover
+    p = target()
+    h.submit('pose', p)
+    late = h.take(0.0)
+    h.offer(ReadyPlan(late, None, 0.0, core.traj))
+    h.settle(replan=late)  # what a late plan's period does
+    h.finish()
+    assert h.pending.replans == 1
+    th = planner_thread(core)
+    ready = wait_ready(core)
+    assert ready.t_swap == pytest.approx(0.002 + 2 * LEAD, abs=1e-12)
+    k = 3
+    while not isinstance(core.traj, CartesianTrajectory):
+        period(core, 0.001 * k)
+        k += 1
+    th.join(10.0)
+    assert core.traj.start_time == ready.t_swap

@@ -14,7 +14,8 @@ period's thread keeps the active reference until the first period at or after t_
 swaps the plan in there, without a jump (both references agree at t_swap in q, qd, qdd, or
 pose, twist and its rate). A plan that arrives after that period (it took longer than the
 lead) is late: it would start behind the reference, so it is planned again from a new
-t_swap, unless a newer request is waiting (which wins). A request replaced by a newer one
+t_swap (with a longer lead: :meth:`ServoCore.plan_next`), unless a newer request is
+waiting (which wins). A request replaced by a newer one
 before it was taken is never planned (``superseded``). One plan is in flight at a time:
 the next request is taken only once the previous plan was swapped in or dropped, so every
 plan starts from the reference that will be active at its t_swap.

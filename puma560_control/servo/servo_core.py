@@ -290,6 +290,7 @@ class ServoCore:
         self.plan_inline_points = int(c.plan_inline_points)
         self.handover = PlanHandover()
         self._last_t = -math.inf  # the stamp of the last period [s]
+        self._plan_s = 0.0  # wall time the last plan took [s]
         self._swap_lines: list = []  # the log lines of the last swap (the planning thread's)
         self.plan_seq = 0  # references planned from a goal or target and taken so far
         # (seq, cartesian 0/1, start [s], end [s]) of the last one taken: servo_node's ~/plan
@@ -471,24 +472,30 @@ class ServoCore:
     def plan_next(self, timeout: float | None = None) -> bool:
         """
         The planning thread's work (``planning: thread``): take the newest request, plan it
-        from the active reference's state at t_swap = the latest state's stamp + plan_lead_s,
+        from the active reference's state at t_swap = the latest state's stamp + the lead,
         offer it to the periods and wait until one swapped it in (or dropped it), then log
-        it. A refused request is logged with its reason and changes nothing. False when
-        there was no request within ``timeout`` [s] (or the hand-over was closed).
+        it. The lead is plan_lead_s, or 1.5 times the time the last plan took if that is
+        longer, doubled for each time this request came late (so that on a slow machine a
+        plan is late at most a few times, not forever). A refused request is logged with its
+        reason and changes nothing. False when there was no request within ``timeout`` [s]
+        (or the hand-over was closed).
         """
         h = self.handover
         req = h.take(timeout)
         if req is None:
             return False
         pose = req.kind == 'pose'
+        started = time.perf_counter()
         try:
             base = self.reference.traj
-            t_swap = self.state.stamp + self.plan_lead
+            lead = max(self.plan_lead, 1.5 * self._plan_s) * 2.0 ** req.replans
+            t_swap = self.state.stamp + lead
             q = self.state.q
             if pose:
                 traj = self.reference.plan_pose(req.item, t_swap, q)
             else:
                 traj = self.reference.joint_goal(req.item, t_swap, q)
+            self._plan_s = time.perf_counter() - started
         except ValueError as exc:
             self.stats['rejected_goals'] += 1
             self.stats['rejected_poses'] += int(pose)
