@@ -35,12 +35,12 @@ from puma560_control.servo.cartesian_trajectory import (
 from puma560_control.servo.control_law import MODES
 from puma560_control.servo.dac import check_bits
 from puma560_control.servo.model_source import ModelSource
-from puma560_control.servo.servo_core import TRACKING, ServoConfig
+from puma560_control.servo.servo_core import PLANNING, TRACKING, ServoConfig
 from puma560_dynamics.friction import BREAKAWAY_TORQUE, STICTION_VELOCITY, VISCOUS_FRICTION
 from puma560_dynamics.operational import REJECT_THRESHOLDS
 from puma560_dynamics.parameters import MAX_TORQUE
 
-__all__ = ['PARAMS', 'servo_config']
+__all__ = ['PARAMS', 'servo_config', 'planning']
 
 
 def _base_frame_only(values) -> str | None:
@@ -108,8 +108,8 @@ PARAMS = [
     Param('log_period_s', 1.0, 'period of the status log line [s] (0: never)', 'float',
           non_negative, dynamic=True),
     Param('cartesian_tracking', 'operational', "how target_pose motions are tracked: "
-          "'operational' (Khatib's law on task_terms) or 'joint' (IK every period, then the "
-          'joint law of mode)', 'str', one_of(*TRACKING)),
+          "'operational' (Khatib's law on the task blocks of dynamics_terms) or 'joint' (IK "
+          'every period, then the joint law of mode)', 'str', one_of(*TRACKING)),
     Param('cartesian_natural_frequency', list(CARTESIAN_WN), 'closed-loop natural frequency '
           'per task axis x y z rx ry rz [rad/s]', 'floats', length(6, positive), dynamic=True),
     Param('cartesian_damping', list(CARTESIAN_DAMPING), 'closed-loop damping ratio per task '
@@ -141,18 +141,35 @@ PARAMS = [
           _base_frame_only, dynamic=True),
     Param('quaternion_tolerance', 0.001, 'allowed abs(norm(q) - 1) of a target orientation',
           'float', positive, dynamic=True),
-    Param('task_terms_on_demand', True, 'subscribe task_terms (and have them computed) only '
-          'from the first Cartesian target on: joint-space control pays nothing for them; '
-          'false: from the start', 'bool'),
+    Param('task_terms_on_demand', True, 'request the task blocks of dynamics_terms '
+          '(task_terms_request) only while a Cartesian target is pending or active: '
+          'joint-space control pays nothing for them; false: always', 'bool'),
+    Param('planning', 'auto', "where targets and long joint goals are planned: 'thread' "
+          "(a planning thread; swapped in plan_lead_s later), 'inline' (in the callback, "
+          "at once: lockstep) or 'auto' (inline with use_sim_time, else thread)", 'str',
+          one_of('auto', *PLANNING)),
+    Param('plan_lead_s', 0.02, "planning: thread: from a target's arrival to the period its "
+          'plan starts at [s]', 'float', positive),
+    Param('plan_inline_points', 4, 'planning: thread: joint goals up to this many points '
+          'are planned in the callback', 'int', non_negative),
     TOOL_OFFSET,
     MAX_PAYLOAD,
     *scheduling_params(),
 ]  # fmt: skip
 
 
-def servo_config(p: dict) -> ServoConfig:
+def planning(choice: str, sim_time: bool) -> str:
+    """The ``planning`` parameter's choice resolved: 'auto' is 'inline' in simulated time
+    (lockstep: deterministic), else 'thread'."""
+    if choice != 'auto':
+        return choice
+    return 'inline' if sim_time else 'thread'
+
+
+def servo_config(p: dict, sim_time: bool = False) -> ServoConfig:
     """The :class:`ServoConfig` of servo_node's parameter values ``p`` (ValueError naming
-    the parameter for a set that is wrong together, e.g. a lower limit above the upper)."""
+    the parameter for a set that is wrong together, e.g. a lower limit above the upper);
+    ``sim_time``: the node's use_sim_time (``planning: auto``)."""
     lo, hi = np.deg2rad(p['position_min_deg']), np.deg2rad(p['position_max_deg'])
     if np.any(lo >= hi):
         raise ValueError('servo_node.position_min_deg: must be below position_max_deg')
@@ -179,7 +196,8 @@ def servo_config(p: dict) -> ServoConfig:
         max_damping=p['max_damping'], path_check_dt=p['path_check_dt'],
         max_replans=p['max_replans'], target_frames=p['target_frames'],
         quaternion_tolerance=p['quaternion_tolerance'],
-        tool=tool_transform(p['tool_offset']))  # fmt: skip
+        tool=tool_transform(p['tool_offset']), planning=planning(p['planning'], sim_time),
+        plan_lead_s=p['plan_lead_s'], plan_inline_points=p['plan_inline_points'])  # fmt: skip
 
 
 def _constants_arg(spec: str):

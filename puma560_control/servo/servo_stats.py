@@ -31,6 +31,8 @@ STAT_KEYS = (
     'task_local_evaluations',  # Cartesian periods on locally evaluated task terms
     'ik_failures',  # IK-baseline periods whose reference sample had no IK solution
     'holds',  # ~/hold requests carried out
+    'dropped_plans',  # plans made off the loop dropped: their reference was replaced first,
+    # or a hold (or an outage) came while they were pending
 )
 
 
