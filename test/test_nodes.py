@@ -120,9 +120,9 @@ def test_terms_wire_is_the_message_pack_terms_builds():
 
 @pytest.mark.parametrize('state_qos, depth', [('best_effort', 1), ('reliable', 10)])
 def test_terms_are_subscribed_reliable_whatever_state_qos_says(context, state_qos, depth):
-    """dynamics_terms and task_terms: reliable (as the contract, README and STYLE say),
-    depth 1 in real time and 10 in lockstep; joint_states as state_qos says. The publisher
-    (dynamics_node, STREAM_PUB_QOS) is reliable, so both match."""
+    """dynamics_terms (the task blocks ride in it): reliable (as the contract, README and
+    STYLE say), depth 1 in real time and 10 in lockstep; joint_states as state_qos says. The
+    publisher (dynamics_node, STREAM_PUB_QOS) is reliable, so both match."""
     from rclpy.qos import ReliabilityPolicy
 
     from puma560_control.wire.contract import STREAM_PUB_QOS
@@ -131,9 +131,9 @@ def test_terms_are_subscribed_reliable_whatever_state_qos_says(context, state_qo
         Parameter('state_qos', value=state_qos),
         Parameter('task_terms_on_demand', value=False)])  # fmt: skip
     try:
-        for sub in (servo.terms_sub, servo.task_sub):
-            assert sub.qos_profile.reliability == ReliabilityPolicy.RELIABLE
-            assert sub.qos_profile.depth == depth
+        sub = servo.terms_sub
+        assert sub.qos_profile.reliability == ReliabilityPolicy.RELIABLE
+        assert sub.qos_profile.depth == depth
         want = (ReliabilityPolicy.BEST_EFFORT if state_qos == 'best_effort'
                 else ReliabilityPolicy.RELIABLE)  # fmt: skip
         assert servo.state_sub.qos_profile.reliability == want

@@ -291,3 +291,31 @@ def test_send_goal_pose_wait_judges_settling_against_the_plan():
     assert settled_on_plan(plans[2], 9.5, 0.0, 0.0, still, *tol)
     assert not settled_on_plan(plans[2], 9.6, 2e-3, 0.0, still, *tol)  # off the pose
     assert not settled_on_plan(plans[2], 9.6, 0.0, 0.0, np.full(6, 0.02), *tol)  # moving
+
+
+def test_run_time_gains_keep_the_task_terms_source_check():
+    """A run-time parameter change (servo_node adopts a core built from the new values)
+    during a Cartesian motion: the next period runs the new Cartesian gains on the received
+    task terms (their source is still this servo's: tool offset and damping schedule are
+    read-only), and terms of another tool are still refused."""
+    core, _, _ = make_core()
+    state(core, 0.0)
+    core.take_terms(terms_at(Q0, 0.0))
+    traj = core.send_pose(target())
+    wn = (10.0, 12.0, 14.0, 20.0, 22.0, 24.0)
+    core.adopt(ServoCore(ServoConfig(names=NAMES, limits=PUMA560_LIMITS, friction=FRICTION,
+                                     cartesian_natural_frequency=wn, stale_terms_s=0.03),
+                         core.log, core.clock))  # fmt: skip
+    assert core.traj is traj  # the motion goes on
+    q, qd = Q0 + 1e-3, np.full(6, 0.05)
+    state(core, 0.5, q, qd)
+    assert core.accept_terms(msg_of(terms_at(q, 0.5)))
+    command = core.step().copy()
+    kp, kv = cartesian_gains(wn)
+    want = CartesianLaw(ToolKinematics(), kp, kv).torque(q, qd, traj.sample(0.5), core.task,
+                                                         core.terms.B, core.terms.C,
+                                                         core.terms.g)  # fmt: skip
+    np.testing.assert_array_equal(command, want.command)
+    assert core.task_used is core.task and core.stats['task_local_evaluations'] == 0
+    assert not core.accept_terms(msg_of(terms_at(q, 0.6, kin=TOOL), kin=TOOL))
+    assert 'different tool_offset' in core.rejections.last_reason['task_terms']
