@@ -482,3 +482,32 @@ def test_planner_names_a_start_off_its_pose_in_words():
         PLANNER.plan(target(), 0.0, rest(Q0), Q0 + 0.1)
     with pytest.raises(ValueError, match=r'^start configuration must have 6 values'):
         PLANNER.plan(target(), 0.0, rest(Q0), Q0[:5])
+
+
+def test_terms_reader_skips_only_the_padding():
+    """TermsReader compares a serialized dynamics_terms' head with the expected layouts'
+    except for the CDR alignment padding (cdr_layout.multiarray_head), which the middleware
+    leaves undefined: garbage there is read, any other changed byte of the head is not."""
+    from rclpy.serialization import serialize_message
+
+    from puma560_control.wire.cdr_layout import multiarray_head
+    from puma560_control.wire.terms_msg import TermsReader
+
+    tt = task_terms(KIN, ExplicitModel('full', 'table_a3').A(Q0), Q0)
+    A, B, C, g = ExplicitModel('full', 'table_a3').terms(Q0)
+    reader = TermsReader()
+    for task in (None, tt):
+        raw = bytearray(serialize_message(pack_terms(A, B, C, g, Q0, 1.0, task, SOURCE)))
+        want = reader.read(bytes(raw))
+        assert want is not None and want.shape == ((175,) if task is None else (429,))
+        pads, _, start = multiarray_head(bytes(raw))
+        assert pads and start == len(raw) - 8 * want.size
+        padded = bytearray(raw)
+        for a, b in pads:
+            padded[a:b] = b'\xab' * (b - a)
+        np.testing.assert_array_equal(reader.read(bytes(padded)), want)
+        in_pad = {i for a, b in pads for i in range(a, b)} | {2, 3}
+        for i in (k for k in range(start) if k not in in_pad):
+            changed = bytearray(raw)
+            changed[i] ^= 0x01
+            assert reader.read(bytes(changed)) is None, i

@@ -1,5 +1,6 @@
 """
-The layout of a serialized sensor_msgs/JointState, described once.
+The layouts of a serialized sensor_msgs/JointState and of the head of a
+std_msgs/Float64MultiArray, each described once.
 
 XCDR1 little endian, as rmw_fastrtps writes it: a 4-byte encapsulation header (``00 01 00
 00``), then ``header.stamp`` (sec int32 at byte :data:`STAMP_SEC`, nanosec uint32 at
@@ -12,9 +13,17 @@ values). Alignment is relative to the payload, which starts after the encapsulat
 itself, so the same code serves twice: as it is, for the template the contract serializes
 once (:class:`contract.JointStateWire`, which must not import numba), and compiled by numba,
 for the fast reader of every incoming state (:func:`cdr.read_joint_state`).
+
+A Float64MultiArray (:func:`multiarray_head`): the header, ``layout.dim`` (uint32 count,
+then each dimension aligned to 4: ``label`` as a string, ``size`` and ``stride`` uint32),
+``layout.data_offset`` (uint32), then ``data`` (uint32 count, then aligned to 8, the float64
+values). The alignment padding is left undefined by the middleware, so a reader that
+compares a head byte for byte must skip it: the one-writer prefix of ``effort_commands``
+(:func:`contract.command_prefix`) and the servo's ``dynamics_terms`` reader
+(:class:`terms_msg.TermsReader`) both take the layout from here.
 """
 
-__all__ = ['STAMP_SEC', 'STAMP_NANOSEC', 'joint_state_layout']
+__all__ = ['STAMP_SEC', 'STAMP_NANOSEC', 'joint_state_layout', 'multiarray_head']
 
 STAMP_SEC = 4  # [byte] header.stamp.sec, int32
 STAMP_NANOSEC = 8  # [byte] header.stamp.nanosec, uint32
@@ -78,3 +87,32 @@ def joint_state_layout(buf, arrays):
     if pos < 0:
         return bad
     return names_start, names_end, o1, c1, o2, c2, o3, c3
+
+
+def multiarray_head(raw: bytes) -> tuple[list[tuple[int, int]], int, int]:
+    """
+    The head of a serialized Float64MultiArray ``raw`` (module docstring): (the padding
+    before ``data``'s values as (start, end) byte ranges, the offset of ``data``'s count
+    (uint32), the offset of its first value). ValueError unless little-endian CDR.
+    """
+    if raw[:2] != b'\x00\x01':
+        raise ValueError('the middleware does not serialize little-endian CDR')
+    pads = []
+
+    def u32(p):
+        return int.from_bytes(raw[p:p + 4], 'little')
+
+    def align(p, k):
+        end = p + (-(p - 4)) % k
+        if end > p:
+            pads.append((p, end))
+        return end
+
+    pos = 8  # after the encapsulation header and the dim count
+    for _ in range(u32(4)):
+        pos = align(pos, 4)
+        pos += 4 + u32(pos)  # label
+        pos = align(pos, 4) + 8  # size, stride
+    pos = align(pos, 4) + 4  # data_offset
+    count = align(pos, 4)
+    return pads, count, align(count + 4, 8)

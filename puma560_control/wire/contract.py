@@ -66,7 +66,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from puma560_control.wire.blocks import blocks_layout
-from puma560_control.wire.cdr_layout import STAMP_SEC, joint_state_layout
+from puma560_control.wire.cdr_layout import STAMP_SEC, joint_state_layout, multiarray_head
 from puma560_control.wire.names import BASE_FRAME, JOINT_NAMES  # one home: names.py
 from puma560_control.wire.terms_msg import (
     BLOCKS,
@@ -301,20 +301,11 @@ def command_prefix(label: str = ANONYMOUS, n: int = 6) -> np.ndarray:
 
 def _data_count_end(raw: bytes, n: int) -> int:
     """The offset just after the data sequence's length in a serialized Float64MultiArray
-    (little-endian CDR: dim sequence, data_offset, then the data's length)."""
-    def u32(pos):
-        return int.from_bytes(raw[pos:pos + 4], 'little')
-
-    if raw[:2] != b'\x00\x01':
-        raise ValueError('the middleware does not serialize little-endian CDR')
-    pos = 8
-    for _ in range(u32(4)):  # dims: label (string), size, stride
-        pos += 4 + u32(pos)
-        pos += (4 - (pos - 4) % 4) % 4 + 8
-    pos += 4  # data_offset
-    if u32(pos) != n:
+    (:func:`cdr_layout.multiarray_head`)."""
+    _, count, _ = multiarray_head(raw)
+    if int.from_bytes(raw[count:count + 4], 'little') != n:
         raise ValueError(f'not a Float64MultiArray of {n} values')
-    return pos + 4
+    return count + 4
 
 
 class Float64ArrayWire:

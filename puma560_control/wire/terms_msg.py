@@ -41,6 +41,7 @@ from puma560_control.wire.blocks import (
     check_symmetric_pd,
     split,
 )
+from puma560_control.wire.cdr_layout import multiarray_head
 
 __all__ = ['BLOCKS', 'TASK_BLOCKS', 'LAYOUT', 'TASK_LAYOUT', 'DynamicsTerms', 'TermsReader',
            'pack_terms', 'terms_data', 'unpack_terms', 'parse', 'check_terms']
@@ -146,30 +147,17 @@ def unpack_terms(msg: Float64MultiArray) -> DynamicsTerms:
     return parse(np.array(msg.data, dtype=float))
 
 
-def _significant(raw: bytes, n_dims: int) -> np.ndarray:
-    """Mask (bool per byte) of the bytes before ``data`` in a serialized Float64MultiArray
-    with ``n_dims`` dims that carry information: not the CDR alignment padding (which the
-    middleware leaves uninitialized) nor the encapsulation options."""
-    mask = np.ones(len(raw), dtype=bool)
+def _significant(raw: bytes) -> np.ndarray:
+    """Mask (bool per byte) of the bytes before ``data``'s values in a serialized
+    Float64MultiArray that carry information: not the CDR alignment padding (which the
+    middleware leaves uninitialized, :func:`cdr_layout.multiarray_head`) nor the
+    encapsulation options."""
+    pads, _, start = multiarray_head(raw)
+    mask = np.ones(start, dtype=bool)
     mask[2:4] = False
-
-    def pad_to(pos: int, n: int) -> int:
-        end = pos + (-(pos - 4)) % n
-        mask[pos:end] = False
-        return end
-
-    def u32(pos: int) -> int:
-        return int.from_bytes(raw[pos:pos + 4], 'little')
-
-    pos = 8  # after the header and the dim count
-    for _ in range(n_dims):
-        pos = pad_to(pos, 4)
-        pos += 4 + u32(pos)  # label
-        pos = pad_to(pos, 4) + 8  # size, stride
-    pos = pad_to(pos, 4) + 4  # data_offset
-    pos = pad_to(pos, 4) + 4  # data length
-    pos = pad_to(pos, 8)
-    return mask[:pos]
+    for a, b in pads:
+        mask[a:b] = False
+    return mask
 
 
 class TermsReader:
@@ -189,7 +177,7 @@ class TermsReader:
             msg.layout.dim = [MultiArrayDimension(label=lb, size=sz, stride=st)
                               for lb, sz, st in layout]  # fmt: skip
             raw = serialize_message(msg)
-            mask = _significant(raw, len(layout))
+            mask = _significant(raw)
             if len(mask) != len(raw) - 8 * n:
                 raise ValueError('dynamics_terms: unexpected serialized layout')
             head = np.frombuffer(raw, dtype=np.uint8, count=len(mask))
