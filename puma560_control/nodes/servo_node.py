@@ -61,17 +61,31 @@ time-optimal jerk-limited straight line of the tool point and a slerp of its ori
 within the ``cartesian_max_*`` limits, checked along the path by IK against the workspace,
 the singularities (``singularity_reject``), the joint position limits and the joint rate
 limits (slowed down up to ``max_replans`` times for the latter), and tracked with Khatib's
-operational-space law on the ``task_terms`` of the configuration node
+operational-space law on the task blocks of ``dynamics_terms``
 (``cartesian_tracking: operational``; gains ``cartesian_natural_frequency``,
 ``cartesian_damping`` per task axis x y z rx ry rz) or, as the baseline, by IK every period
 and the joint law (``cartesian_tracking: joint``). It ends holding the pose. Joint goals and
 targets replace each other without a jump. A rejected target is logged with its reason
 (``frame``, ``quaternion``, ``position``, ``state``, ``start``, ``unreachable``,
 ``singularity``, ``joint_limit``, ``joint_rate``, ``planning``: :data:`cartesian.REASONS`),
-throttled per reason, and changes nothing. Planning and checking a path costs about 3 ms in
-the callback (a period or three at 1 kHz), so targets streamed faster than some 50 Hz eat
-into the loop. ``task_terms`` older than ``stale_terms_s`` while a Cartesian reference is
-active: the servo evaluates them itself (logged once per episode) until fresh ones return.
+throttled per reason, and changes nothing.
+
+Planning off the loop (``planning: thread``, the default outside simulated time): the
+callback validates a target (or a joint goal of more than ``plan_inline_points`` points)
+and hands it to a planning thread, which plans it (about 3 ms) from the active reference's
+state ``plan_lead_s`` ahead; the period at that time swaps it in (no jump; the newest of
+several requests wins, none is planned twice; a late plan is planned again;
+:mod:`puma560_control.servo.plan_handover`). With ``use_sim_time`` (``planning: auto``) or
+``planning: inline`` it is planned in the callback and taken at once (deterministic
+lockstep). ``~/plan`` (std_msgs/Float64MultiArray, :data:`contract.PLAN_BLOCKS`, latched):
+the reference taken last, its start and end [s]; ``send_goal --pose --wait`` waits for it.
+
+Task terms: the servo asks for them on ``task_terms_request`` (std_msgs/Bool, latched)
+while a Cartesian target is pending or active (``task_terms_on_demand``; always otherwise),
+and dynamics_node adds them to ``dynamics_terms`` with the tool offset and damping
+schedule they were computed for, which the servo compares with its own. Task terms older
+than ``stale_terms_s`` while a Cartesian reference is active: the servo evaluates them itself
+(logged once per episode) until fresh ones return.
 While a Cartesian reference is active, ``~/reference`` and ``~/error`` carry its joint image
 (q + Jbar e, Jbar xd_d, Jbar (xdd_d - Jd qd); :mod:`servo_core`) and ``~/cartesian_error``
 (std_msgs/Float64MultiArray, labelled blocks :data:`contract.CARTESIAN_ERROR_BLOCKS`) the
@@ -82,8 +96,9 @@ Bad input (each counted and logged, throttled per reason; nothing else changes):
 ``joint_states`` with NaN/inf, wrong lengths, missing, duplicate or unknown names, or a stamp
 older than the last accepted (names in another order are mapped, not rejected);
 ``dynamics_terms`` with a wrong layout or sizes, non-finite values, or an A that is not
-symmetric positive definite; ``task_terms`` likewise, or computed for another tool offset
-or damping schedule than this servo's; goals and targets as above. Joint states in the
+symmetric positive definite; its task blocks likewise, or computed for another tool offset
+or damping schedule than this servo's (the joint-space blocks are still used); goals and
+targets as above. Joint states in the
 arm's own form take a compiled fast path
 (:func:`puma560_control.wire.cdr.read_joint_state`); any other goes
 through the complete checks, which give the reason if it is bad. A torque that comes out
@@ -98,13 +113,14 @@ desktops where a loaded machine stalls processes for a few hundred ms; on a real
 
 QoS: ``joint_states`` is subscribed as ``state_qos`` says (:func:`contract.stream_qos`):
 ``best_effort`` depth 1 (the newest state) in real time, ``reliable`` depth 10 in lockstep.
-``dynamics_terms`` and ``task_terms`` are always reliable (:func:`contract.terms_qos`): depth 1
-in real time (the newest set, never lost), depth 10 in lockstep.
+``dynamics_terms`` (its task blocks with it) is always reliable (:func:`contract.terms_qos`):
+depth 1 in real time (the newest set, never lost), depth 10 in lockstep.
 """
 
 from __future__ import annotations
 
 import sys
+import threading
 import time
 
 import numpy as np
@@ -114,7 +130,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Bool, Float64MultiArray
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
@@ -138,18 +154,21 @@ from puma560_control.wire.contract import (
     JOINT_TRAJECTORY,
     LATCHED_QOS,
     PAYLOAD,
+    PLAN_BLOCKS,
     POSE_QOS,
     SERVO_CARTESIAN_ERROR,
     SERVO_ERROR,
     SERVO_NODE,
+    SERVO_PLAN,
     SERVO_REFERENCE,
     STREAM_PUB_QOS,
     TARGET_POSE,
-    TASK_TERMS,
+    TASK_TERMS_REQUEST,
     DynamicsTerms,
     Float64ArrayWire,
     JointStateWire,
     LabelledArrayWire,
+    TermsReader,
     loop_status,
     stream_qos,
     terms_qos,
@@ -157,6 +176,8 @@ from puma560_control.wire.contract import (
 )
 
 __all__ = ['ServoNode', 'main', 'PARAMS']
+
+SWITCH_INTERVAL_S = 2e-4  # the interpreter's GIL switch interval with a planning thread [s]
 
 
 class ServoNode(Node):
@@ -167,7 +188,7 @@ class ServoNode(Node):
         p = declare_parameters(self, PARAMS)
         self.names = p['joint_names']
         self.period = 1.0 / p['rate_hz']
-        config = servo_config(p)
+        config = servo_config(p, self._sim_time())
         logger = self.get_logger()
         self.core = ServoCore(config, Log(logger.info, logger.warn, logger.error), time.monotonic)
         self.by_state = p['trigger'] == 'joint_state'
@@ -188,19 +209,22 @@ class ServoNode(Node):
         self.err_pub = self.create_publisher(JointState, SERVO_ERROR, STREAM_PUB_QOS)
         self.cerr_pub = self.create_publisher(Float64MultiArray, SERVO_CARTESIAN_ERROR,
                                               STREAM_PUB_QOS)  # fmt: skip
+        self.plan_pub = self.create_publisher(Float64MultiArray, SERVO_PLAN, LATCHED_QOS)
+        self._plan_wire = LabelledArrayWire(PLAN_BLOCKS)
+        self._plan_published = 0  # the core's plan_seq last published on ~/plan
         self.diag_pub = (self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
                          if p['diagnostics_period_s'] > 0 else None)  # fmt: skip
         qos = stream_qos(p['state_qos'])
         self.state_sub = self.create_subscription(JointState, JOINT_STATES, self._on_state, qos,
                                                   raw=True)  # fmt: skip
-        self._terms_qos = terms_qos(p['state_qos'])
+        self._terms_reader = TermsReader()
         self.terms_sub = self.create_subscription(Float64MultiArray, DYNAMICS_TERMS,
-                                                  self._on_terms, self._terms_qos)  # fmt: skip
-        self._in_process_terms = False
-        self.cartesian_used = not p['task_terms_on_demand']  # wants task terms
-        self.task_sub = None
-        if self.cartesian_used:
-            self._subscribe_task_terms()
+                                                  self._on_terms, terms_qos(p['state_qos']),
+                                                  raw=True)  # fmt: skip
+        self.task_always = not p['task_terms_on_demand']
+        self.task_request_pub = self.create_publisher(Bool, TASK_TERMS_REQUEST, LATCHED_QOS)
+        self._task_requested: bool | None = None
+        self._request_task_terms()
         self.create_subscription(JointTrajectory, JOINT_TRAJECTORY, self._on_goal, GOAL_QOS)
         self.source = ModelSource(p['variant'], p['constants'], p['max_payload_kg'])
         self.create_subscription(Inertia, PAYLOAD, self._on_payload, LATCHED_QOS)
@@ -214,10 +238,39 @@ class ServoNode(Node):
         self.params = RuntimeParameters(self, PARAMS, p, self._prepare_parameters,
                                         self._apply_parameters, logger.info)  # fmt: skip
         self.scheduling = Scheduling.of(p)  # applied by the runner (:mod:`scheduling`)
+        self._planner: threading.Thread | None = None
+        if self.core.deferred:
+            # A thread waiting for the GIL takes it from a running one after the switch
+            # interval (5 ms by default): the period's thread must not wait that long while
+            # the planner computes.
+            sys.setswitchinterval(min(sys.getswitchinterval(), SWITCH_INTERVAL_S))
+            self._planner = threading.Thread(target=self._plan_loop, name='servo_planner',
+                                             daemon=True)  # fmt: skip
+            self._planner.start()
         logger.info(f'servo_node: {self.core.law!r}, {self.core.dac!r}, local_model '
                     f'{self.core.local_model}, {p["rate_hz"]:g} Hz ({p["trigger"]}); '
                     f'Cartesian targets: {self.core.tracking}, tool_offset '
                     f'{np.asarray(p["tool_offset"]).tolist()}')  # fmt: skip
+
+    def _sim_time(self) -> bool:
+        return bool(self.get_parameter('use_sim_time').value)
+
+    def _plan_loop(self) -> None:
+        """The planning thread (``planning: thread``): plans requests until destroyed."""
+        h = self.core.handover
+        while not h.closed:
+            try:
+                self.core.plan_next(0.5)
+            except Exception as exc:  # noqa: BLE001 - the thread must not die silently
+                self.get_logger().error(f'planning thread: {type(exc).__name__}: {exc}')
+                h.settle()
+                h.finish()
+
+    def destroy_node(self):
+        self.core.handover.close()
+        if self._planner is not None:
+            self._planner.join(5.0)
+        return super().destroy_node()
 
     # -- run-time parameters (node_params.RuntimeParameters) ----------------------------
     def _set_timers(self, p: dict) -> None:
@@ -244,7 +297,7 @@ class ServoNode(Node):
             raise ValueError(f'servo_node.max_payload_kg: below the payload in use ({m:g} kg), '
                              f'got {p["max_payload_kg"]:g}')  # fmt: skip
         try:
-            return ServoCore(servo_config(p), self.core.log, self.core.clock)
+            return ServoCore(servo_config(p, self._sim_time()), self.core.log, self.core.clock)
         except ValueError as exc:
             msg = str(exc)
             raise ValueError(msg if msg.startswith('servo_node.') else f'servo_node: {msg}') \
@@ -293,35 +346,33 @@ class ServoNode(Node):
         if terms and self.terms_sub is not None:
             self.destroy_subscription(self.terms_sub)
             self.terms_sub = None
-        if terms and self.task_sub is not None:
-            self.destroy_subscription(self.task_sub)
-            self.task_sub = None
-        self._in_process_terms = terms
         how = 'direct' if terms else 'topic'
         self.get_logger().info(f'in process: joint states {"direct" if state else "topic"}, '
-                               f'dynamics_terms and task_terms {how}')
+                               f'dynamics_terms {how}')
 
-    def _on_terms(self, msg: Float64MultiArray) -> None:
-        self.core.accept_terms(msg)
+    def _on_terms(self, raw: bytes) -> None:
+        data = self._terms_reader.read(raw)
+        if data is not None:
+            self.core.accept_terms_data(data)
+        else:  # not in an expected layout: the complete checks (and their reasons)
+            self.core.accept_terms(deserialize_message(raw, Float64MultiArray))
 
     def take_terms(self, terms: DynamicsTerms) -> None:
         """The configuration node's terms in one process (:class:`contract.TermsListener`),
         with its task terms in ``terms.task``."""
         self.core.take_terms(terms)
 
-    def _on_task_terms(self, msg: Float64MultiArray) -> None:
-        self.core.accept_task_terms(msg)
-
-    def _subscribe_task_terms(self) -> None:
-        if self.task_sub is None and not self._in_process_terms:
-            self.task_sub = self.create_subscription(Float64MultiArray, TASK_TERMS,
-                                                     self._on_task_terms, self._terms_qos
-                                                     )  # fmt: skip
-
     def wants_task_terms(self) -> bool:
-        """Whether the configuration node should compute and send task terms: from the first
-        Cartesian target on (``task_terms_on_demand``), else always."""
-        return self.cartesian_used
+        """Whether the configuration node should compute and send task terms: while a
+        Cartesian target is pending or active (``task_terms_on_demand``), else always."""
+        return self.task_always or self.core.wants_task_terms()
+
+    def _request_task_terms(self) -> None:
+        """Publish ``task_terms_request`` (latched) when :meth:`wants_task_terms` changed."""
+        want = self.wants_task_terms()
+        if want != self._task_requested:
+            self._task_requested = want
+            self.task_request_pub.publish(Bool(data=want))
 
     def _on_goal(self, msg: JointTrajectory) -> None:
         self.core.accept_goal(msg.joint_names, points_of(msg.points))
@@ -340,11 +391,8 @@ class ServoNode(Node):
         self.get_logger().info(f'payload {m:g} kg at z6 = {z:g} m: {model!r}')
 
     def _on_pose(self, msg: PoseStamped) -> None:
-        accepted = self.core.accept_pose(msg.pose.position, msg.pose.orientation,
-                                         msg.header.frame_id)  # fmt: skip
-        if accepted and not self.cartesian_used:  # from now on task terms are worth their cost
-            self.cartesian_used = True
-            self._subscribe_task_terms()
+        self.core.accept_pose(msg.pose.position, msg.pose.orientation, msg.header.frame_id)
+        self._request_task_terms()
 
     def _on_hold(self, _request, response):
         """``~/hold`` (std_srvs/Trigger): stop the active motion, jerk-limited, and hold
@@ -395,6 +443,10 @@ class ServoNode(Node):
                 d[15] = core.task_used.damping
                 self.cerr_pub.publish(self._cerr_wire.encode(d))
                 self.cartesian_error_published += 1
+        if self._task_requested != (self.task_always or core.wants_task_terms()):
+            self._request_task_terms()
+        if core.plan_seq != self._plan_published:
+            self._publish_plan()
         self.loop.tick(start, time.perf_counter())  # the period's work, observation included
         return command
 
@@ -406,6 +458,12 @@ class ServoNode(Node):
             self.ref_pub.publish(self._wire.encode(ns, ref[0], ref[1], ref[2]))
         if self.err_pub.get_subscription_count():
             self.err_pub.publish(self._wire.encode(ns, e, ref[1] - core.state.qd, command))
+
+    def _publish_plan(self) -> None:
+        """~/plan (latched): the reference taken last, its start and end [s]."""
+        info = self.core.plan_info
+        self._plan_published = info[0]
+        self.plan_pub.publish(self._plan_wire.encode(np.array(info, dtype=float)))
 
     def _publish_command(self, command) -> None:
         self.cmd_pub.publish(self._cmd_wire.encode(command))
