@@ -183,7 +183,54 @@ def plant_timing(rounds: int = 7, periods: int = 500) -> dict[str, float]:
     print('\nplant period [us], median of', rounds, 'interleaved rounds of', periods)
     for k, v in res.items():
         print(f'  {k:34s} {v:8.1f}')
+    res.update(busy_thread_timing(variants, tau, periods=min(periods, 300)))
     return res
+
+
+def busy_thread_timing(variants: dict, tau, periods: int = 300) -> dict[str, float]:
+    """Each plant's step with another Python thread spinning in the process (as a node's
+    planner or a recorder may): p50 / p99 [us]. A step that releases the GIL waits, on its
+    return, for the other thread's switch interval (sys.getswitchinterval())."""
+    import sys
+    import threading
+    import time
+
+    import mujoco
+
+    stop = threading.Event()
+
+    def spin():
+        while not stop.is_set():
+            pass
+
+    plants = {k: variants[k]() for k in ('explicit (RK4, friction)',
+                                         'mujoco (RK4, friction per stage)')}  # fmt: skip
+    bindings = variants['mujoco (RK4, friction per stage)']()
+    bindings._mj_step = lambda: mujoco.mj_step(bindings.mj_model, bindings.mj_data)
+    plants["mujoco, the bindings' mj_step (GIL released)"] = bindings
+    for p in plants.values():
+        p.step(tau, 1e-3)
+    out = {}
+    th = threading.Thread(target=spin, daemon=True)
+    th.start()
+    try:
+        for name, p in plants.items():
+            ts = []
+            for _ in range(periods):
+                t0 = time.perf_counter()
+                p.step(tau, 1e-3)
+                ts.append((time.perf_counter() - t0) * 1e6)
+            out[f'busy thread: {name} p50'] = float(np.percentile(ts, 50))
+            out[f'busy thread: {name} p99'] = float(np.percentile(ts, 99))
+    finally:
+        stop.set()
+        th.join()
+    print(f'\nplant period [us] with a busy Python thread in the process (switch interval '
+          f'{sys.getswitchinterval() * 1e3:g} ms), {periods} periods: p50 / p99')
+    for name in plants:
+        print(f'  {name:48s} {out[f"busy thread: {name} p50"]:8.1f} / '
+              f'{out[f"busy thread: {name} p99"]:8.1f}')  # fmt: skip
+    return out
 
 
 def tracking() -> dict[str, dict[str, list[float]]]:

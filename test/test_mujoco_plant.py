@@ -225,3 +225,24 @@ def test_bad_input():
     assert mujoco_friction._DATA[0] == 0
     with pytest.raises(ValueError, match='MuJoCo refuses the printed arm: .*inertia'):
         load_mjcf(mjcf_xml(MEASURED), 'the printed arm')
+
+
+def test_the_direct_mj_step_is_the_bindings_step():
+    """sim.mujoco_direct calls mj_step in the bindings' own libmujoco (checked by a callback
+    seen through both) holding the GIL: available with the pinned MuJoCo, and bit for bit
+    the bindings' step (contacts, limits and the native friction included)."""
+    from puma560_control.sim import mujoco_direct
+
+    mj = MujocoPlant(PlantConfig(params=CONSISTENT), q0=Q0, qd0=QD0)
+    assert mujoco_direct.direct_step(mj.mj_model, mj.mj_data) is not None, \
+        mujoco_direct.UNAVAILABLE  # fmt: skip
+    twin = MujocoPlant(PlantConfig(params=CONSISTENT), q0=Q0, qd0=QD0)
+    twin._mj_step = lambda: mujoco.mj_step(twin.mj_model, twin.mj_data)  # the bindings'
+    limits = 0
+    for t in torques(400) * 30.0:  # saturated torques, hard enough to reach a joint limit
+        mj.step(t, DT)
+        twin.step(t, DT)
+        limits = max(limits, mj.mj_data.nefc)
+        np.testing.assert_array_equal(mj.q, twin.q)
+        np.testing.assert_array_equal(mj.qd, twin.qd)
+    assert limits > 0  # a constraint (the limit) was active on the way

@@ -21,6 +21,9 @@ our own equations. Pure Python and MuJoCo; no ROS.
   measured error per substeps). The callback is global in MuJoCo: the native one acts only
   on this plant's data and only inside :meth:`step`; the Python one is set only inside
   :meth:`step` and removed after.
+- ``mj_step`` is called with Python's GIL held (:mod:`.mujoco_direct`; the bindings
+  release it, and a busy thread elsewhere in the process then delays every step's return
+  by up to its switch interval), as the explicit plant's compiled step holds it.
 - Integrator: MuJoCo's RK4 (the MJCF's option; ``integrator='Euler'`` or
   ``'implicitfast'`` trade accuracy for time), timestep dt / substeps.
 - Brakes: :meth:`hold` locks the joints for dt (velocity zero, position kept), as Plant.
@@ -34,12 +37,14 @@ our own equations. Pure Python and MuJoCo; no ROS.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import mujoco
 import numpy as np
 
 from puma560_control.sim import mujoco_friction
+from puma560_control.sim.mujoco_direct import direct_step
 from puma560_control.sim.plant import Actuated, PlantConfig, _vec6
 from puma560_control.sim.plant_kernels import all_finite
 from puma560_dynamics.friction import friction_torque
@@ -111,6 +116,10 @@ class MujocoPlant(Actuated):
         self.mj_data = data
         self._qpos, self._qvel, self._qfrc_applied = data.qpos, data.qvel, data.qfrc_applied
         self._address = data._address  # what the native friction callback acts on
+        # mj_step holding the GIL (mujoco_direct: the bindings release it, and the step's
+        # return can then wait a thread switch interval), else the bindings' own.
+        self._mj_step = direct_step(self.mj_model, data) or \
+            functools.partial(mujoco.mj_step, self.mj_model, data)  # fmt: skip
         self._timestep = None  # the model's opt.timestep is set at the first step
 
     # -- state, kept in MuJoCo's data ----------------------------------------------------
@@ -149,7 +158,7 @@ class MujocoPlant(Actuated):
         tau = self.command(tau_cmd)
         if not (dt > 0 and math.isfinite(dt)):
             raise ValueError(f'dt must be > 0, got {dt}')
-        m, d, c = self.mj_model, self.mj_data, self.config
+        m, c = self.mj_model, self.config
         h = dt / c.substeps
         if h != self._timestep:
             m.opt.timestep = self._timestep = h
@@ -158,14 +167,14 @@ class MujocoPlant(Actuated):
             mujoco_friction.install(self._address, c.coulomb, c.viscous, c.stiction_velocity)
             try:
                 for _ in range(c.substeps):
-                    mujoco.mj_step(m, d)
+                    self._mj_step()
             finally:  # the callback stays set, but acts on nothing until the next install
                 mujoco_friction.release()
         elif c.friction and self.friction_per_stage:
             mujoco.set_mjcb_passive(self._passive)
             try:
                 for _ in range(c.substeps):
-                    mujoco.mj_step(m, d)
+                    self._mj_step()
             finally:  # the callback is global in MuJoCo: never leave it to other models
                 mujoco.set_mjcb_passive(None)
         else:
@@ -173,7 +182,7 @@ class MujocoPlant(Actuated):
                 if c.friction:
                     self._qfrc_applied[:] = tau - friction_torque(
                         self._qvel, c.coulomb, c.viscous, c.stiction_velocity)  # fmt: skip
-                mujoco.mj_step(m, d)
+                self._mj_step()
         if not all_finite(self._qpos, self._qvel):
             raise ValueError(f'the MuJoCo plant diverged at t = {self.time:.6f} s')
         self.applied = tau
