@@ -14,8 +14,11 @@ that, until the end:
   direction, same orientation), then waits until it is reached (every joint within 0.2 deg
   of the goal / the tool within 2 mm, at rest), rejected (the servo's reason), or ``WAIT_S``
   have passed;
-- announces a payload now and then (every 10th goal: mass uniform in [0, 2] kg on z6,
-  sometimes 0), within the arm's capacity;
+- puts a payload on the arm now and then (every 10th goal: mass uniform in [0, 2] kg on z6,
+  sometimes 0, within the arm's capacity): arm_sim's run-time ``payload_mass`` (the load
+  the simulated arm carries) and then the ``payload`` announcement to the controllers (an
+  announced load the arm does not carry is a wrong model: the first 30-minute run did only
+  the announcement, and every goal it did not reach came under such a payload);
 - kills dynamics_node (SIGKILL, as a crash) and starts it again every ``--restart-every``
   minutes (0: never): the servo evaluates locally meanwhile and takes the new node's terms
   (the viewer and recorder are not attached: follow-up);
@@ -144,6 +147,8 @@ def main(argv=None) -> int:
     from rcl_interfaces.msg import Log
     from rclpy.experimental import EventsExecutor
     from rclpy.node import Node
+    from rclpy.parameter import Parameter
+    from rclpy.parameter_client import AsyncParameterClient
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
     from trajectory_msgs.msg import JointTrajectory
@@ -226,6 +231,28 @@ def main(argv=None) -> int:
         except subprocess.TimeoutExpired:  # run() has killed it
             crashes.append((round(time.monotonic() - t0, 1), 'send_goal', 'timeout'))
 
+    payload = [0.0]
+    arm_params = AsyncParameterClient(node, 'arm_sim')
+
+    def load_arm(mass: float) -> None:
+        """Put the payload on the simulated arm (arm_sim's run-time payload_mass and
+        payload_com_z, what `ros2 param set` calls) before it is announced: a payload
+        announced to the controllers but absent from the arm is a wrong model, not a soak."""
+        if not arm_params.services_are_ready():
+            spin_until(arm_params.services_are_ready, 10.0)
+        future = arm_params.set_parameters([Parameter('payload_mass', value=mass),
+                                            Parameter('payload_com_z', value=0.05)])
+        spin_until(future.done, 10.0)
+        results = future.result().results if future.done() else []
+        if not results or not all(r.successful for r in results):
+            crashes.append((round(time.monotonic() - t0, 1), 'arm_sim payload',
+                            [r.reason for r in results] or 'no answer'))  # fmt: skip
+
+    def spin_until(done, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while not done() and time.monotonic() < end:
+            spin(0.02)
+
     def spin(seconds: float) -> None:
         end = time.monotonic() + seconds
         while time.monotonic() < end:
@@ -266,7 +293,9 @@ def main(argv=None) -> int:
                 next_restart += args.restart_every * 60.0
             if k % 10 == 9:
                 m = float(rng.choice([0.0, rng.uniform(0.2, 2.0)]))
-                payload_pub.publish(Inertia(m=m, com=Vector3(z=0.05)))
+                load_arm(m)  # the load is really on the simulated arm ...
+                payload_pub.publish(Inertia(m=m, com=Vector3(z=0.05)))  # ... and announced
+                payload[0] = m
             cartesian = k % 3 == 2
             q_goal = mid + half * rng.uniform(-1.0, 1.0, 6)
             if cartesian:  # the tool 5..15 cm from where it is, same orientation
@@ -295,7 +324,7 @@ def main(argv=None) -> int:
             verdict = ('reached' if reached else 'rejected: ' + rosout[-1][1]
                        if len(rosout) > n_rej else f'not reached in {limit:g} s')  # fmt: skip
             goals.append({'t': round(sent - t0, 2), 'kind': 'pose' if cartesian else 'joint',
-                          'verdict': verdict})  # fmt: skip
+                          'verdict': verdict, 'payload_kg': payload[0]})  # fmt: skip
             k += 1
         for name, p in procs.items():
             key = name if name == 'container' else f'{name}#{restarts}'
