@@ -46,9 +46,7 @@ def _library():
         if not found:
             raise OSError('no libmujoco.so* beside the mujoco package')
         lib = ctypes.PyDLL(found[0])
-        for name in ('mj_step', 'mj_forward'):
-            fn = getattr(lib, name)
-            fn.argtypes, fn.restype = [ctypes.c_void_p, ctypes.c_void_p], None
+        lib.mj_step.argtypes, lib.mj_step.restype = [ctypes.c_void_p, ctypes.c_void_p], None
         # The same instance as the bindings': a callback set through them is seen here.
         probe = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_void_p)(lambda m, d: None)
         previous = mujoco.get_mjcb_passive()

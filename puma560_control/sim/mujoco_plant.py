@@ -163,20 +163,21 @@ class MujocoPlant(Actuated):
         if h != self._timestep:
             m.opt.timestep = self._timestep = h
         self._qfrc_applied[:] = tau
-        if c.friction and self.friction_per_stage and self.native_friction:
-            mujoco_friction.install(self._address, c.coulomb, c.viscous, c.stiction_velocity)
+        if c.friction and self.friction_per_stage:
+            if self.native_friction:
+                mujoco_friction.install(self._address, c.coulomb, c.viscous,
+                                        c.stiction_velocity)  # fmt: skip
+                # the callback stays set, but acts on nothing until the next install
+                done = mujoco_friction.release
+            else:
+                mujoco.set_mjcb_passive(self._passive)
+                # the callback is global in MuJoCo: never leave it to other models
+                done = functools.partial(mujoco.set_mjcb_passive, None)
             try:
                 for _ in range(c.substeps):
                     self._mj_step()
-            finally:  # the callback stays set, but acts on nothing until the next install
-                mujoco_friction.release()
-        elif c.friction and self.friction_per_stage:
-            mujoco.set_mjcb_passive(self._passive)
-            try:
-                for _ in range(c.substeps):
-                    self._mj_step()
-            finally:  # the callback is global in MuJoCo: never leave it to other models
-                mujoco.set_mjcb_passive(None)
+            finally:
+                done()
         else:
             for _ in range(c.substeps):
                 if c.friction:

@@ -40,11 +40,9 @@ def _vec6(x, name: str, nonneg: bool = True) -> np.ndarray:
     a = np.asarray(x, dtype=float)
     if a.shape != (6,):
         raise ValueError(f'{name} needs 6 values, got shape {a.shape}')
-    # The sum is finite when every entry is (the cheap test, every period); only a sum that
-    # is not (an entry not finite, or an overflow) pays for the exact one.
-    if not math.isfinite(a.sum()) and not np.isfinite(a).all():
+    if not np.all(np.isfinite(a)):
         raise ValueError(f'{name} must be finite, got {a}')
-    if nonneg and (a < 0).any():
+    if nonneg and np.any(a < 0):
         raise ValueError(f'{name} must be >= 0, got {a}')
     return a
 
@@ -96,7 +94,7 @@ class Actuated:
     def saturate(self, tau) -> np.ndarray:
         """Command clipped to the actuator limits (Table 7 maximum torque)."""
         m = self.config.max_torque
-        return np.minimum(np.maximum(tau, -m), m)  # np.clip's result, without its wrapper
+        return np.clip(tau, -m, m)
 
     def friction_torque(self, qd: np.ndarray) -> np.ndarray:
         """Torque friction applies to the joints [N m] (opposes motion)."""
