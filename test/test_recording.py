@@ -476,6 +476,9 @@ def wait_subscribed(pub, proc, timeout: float = 60.0) -> None:
         time.sleep(0.05)
 
 
+DURATION_S = 12.0
+
+
 @pytest.mark.parametrize('stop', ['duration', 'SIGINT', 'SIGTERM'])
 def test_cli_records_and_exits_0(tmp_path, stop):
     """A latched String published here is recorded by the recorder process; it exits 0 at
@@ -489,16 +492,20 @@ def test_cli_records_and_exits_0(tmp_path, stop):
         pub = node.create_publisher(String, 'robot_description', LATCHED)
         pub.publish(String(data=DESCRIPTION))
         args = ['--out', str(out), '--topics', 'robot_description', 'joint_states']
-        if stop == 'duration':
-            args += ['--duration', '3']
+        if stop == 'duration':  # long enough for discovery on a loaded machine (CI took
+            args += ['--duration', str(DURATION_S)]  # over 3 s once)
+        started = time.monotonic()
         proc = start_cli(*args)
         stdout, stderr = Lines(proc.stdout), Lines(proc.stderr)
         wait_subscribed(pub, proc)
-        if stop != 'duration':  # once the recorder counts the latched message
-            stderr.wait_for('recording /robot_description (std_msgs/msg/String): first '
-                            'message', proc)  # fmt: skip
+        # once the recorder counts the latched message
+        stderr.wait_for('recording /robot_description (std_msgs/msg/String): first message',
+                        proc)  # fmt: skip
+        if stop != 'duration':
             proc.send_signal(getattr(signal, stop))
         proc.wait(timeout=60)
+        if stop == 'duration':  # it ran its duration, then stopped by itself
+            assert time.monotonic() - started >= DURATION_S
         assert proc.returncode == 0, stderr.text(10)
         assert 'Traceback' not in stderr.text(10)
         assert '/robot_description' in stdout.text(10) and 'std_msgs/msg/String' in stdout.text()
