@@ -38,6 +38,7 @@ __all__ = [
     'angular_rates',
     'quat_angle',
     'path_state_into',
+    'transforms_from_poses',
 ]
 
 
@@ -294,3 +295,28 @@ def path_state_into(y, yd, ydd, p0, q0, Qp, Qo, out):
     for i in range(3):
         out[10 + i] = r[i]
         out[16 + i] = r[3 + i]
+
+
+@njit(cache=True)
+def transforms_from_poses(positions, quats, Ts):
+    """
+    Ts (M, 4, 4) <- the homogeneous transforms of M poses: positions (M, 3) [m] and
+    quaternions (M, 4) (x, y, z, w), each normalised first as :func:`matrix_from_quat`
+    does (its norm here a plain sum of squares, which may differ from numpy's in the last
+    bit). Returns -1, or the index of the first quaternion whose norm is below 1e-9 (Ts
+    is then filled only up to it): the caller raises. The batch form of a loop of
+    :func:`matrix_from_quat` for a planner's path check (no Python call per pose).
+    """
+    for k in range(positions.shape[0]):
+        x, y, z, w = quats[k, 0], quats[k, 1], quats[k, 2], quats[k, 3]
+        n = math.sqrt(x * x + y * y + z * z + w * w)
+        if not n >= 1e-9:
+            return k
+        r = matrix_from_quat_k(x / n, y / n, z / n, w / n)
+        for i in range(3):
+            for j in range(3):
+                Ts[k, i, j] = r[3 * i + j]
+            Ts[k, i, 3] = positions[k, i]
+            Ts[k, 3, i] = 0.0
+        Ts[k, 3, 3] = 1.0
+    return -1

@@ -81,6 +81,21 @@ def dense(traj, t0=None, t1=None, dt=DT):
 # -- validation ----------------------------------------------------------------------------
 
 
+
+def test_sample_many_is_sample_at_each_time():
+    """The batch sampling of the planner's path check gives, row by row, exactly what
+    sample(t) gives: before the start, along the path, after the end."""
+    traj = plan(target(), t0=0.25)
+    t = np.concatenate([[0.0, 0.25], np.linspace(0.25, traj.end_time, 37)[1:-1],
+                        [traj.end_time, traj.end_time + 1.0]])  # fmt: skip
+    many = traj.sample_many(t)
+    for k, tk in enumerate(t):
+        one = traj.sample(float(tk))
+        for name in ('position', 'orientation', 'velocity', 'acceleration'):
+            assert np.array_equal(getattr(many, name)[k], getattr(one, name)), (name, tk)
+    with pytest.raises(ValueError, match='finite'):
+        traj.sample_many([0.3, math.nan])
+
 def test_validate_pose_accepts_and_normalises():
     p = validate_pose([0.5, 0.1, 0.4], [0.0, 0.0, -0.7071, -0.7071])
     assert p.frame_id == 'base_link'

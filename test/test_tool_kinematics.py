@@ -25,6 +25,7 @@ from puma560_dynamics.rotations import (
     quat_angle,
     quat_from_matrix,
     quat_multiply,
+    transforms_from_poses,
 )
 from puma560_dynamics.tool_kinematics import (
     BRANCHES,
@@ -277,6 +278,24 @@ def test_quaternion_matrix_round_trip():
     for axis in np.eye(3):
         R = exp_so3(axis * (math.pi - 1e-9))
         np.testing.assert_allclose(matrix_from_quat(quat_from_matrix(R)), R, atol=1e-14)
+
+
+def test_transforms_from_poses_is_the_loop_of_matrix_from_quat():
+    """The planner's batch of poses: each transform is matrix_from_quat's rotation (of the
+    quaternion as given, not unit) and the position, to the last bits of the norm; a
+    quaternion of zero norm is reported by its index."""
+    rng = np.random.default_rng(12)
+    quats = random_rotations(50, seed=12) * rng.uniform(0.5, 2.0, size=(50, 1))
+    positions = rng.normal(size=(50, 3))
+    Ts = np.full((50, 4, 4), np.nan)
+    assert transforms_from_poses(positions, quats, Ts) == -1
+    for k in range(50):
+        np.testing.assert_allclose(Ts[k, :3, :3], matrix_from_quat(quats[k]), rtol=0,
+                                   atol=4e-16)  # fmt: skip
+        assert np.array_equal(Ts[k, :3, 3], positions[k])
+        assert np.array_equal(Ts[k, 3], [0.0, 0.0, 0.0, 1.0])
+    quats[7] = 0.0
+    assert transforms_from_poses(positions, quats, Ts) == 7
 
 
 def test_product_and_error_conventions():

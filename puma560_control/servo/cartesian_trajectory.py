@@ -62,6 +62,7 @@ from puma560_dynamics.rotations import (
     matrix_from_quat_k,
     path_state_into,
     quat_from_matrix,
+    transforms_from_poses,
 )
 from puma560_dynamics.tool_kinematics import Branch, ToolKinematics, jdot_qd_of
 
@@ -321,9 +322,27 @@ class CartesianTrajectory:
         return CartesianState(out[:3], out[3:7], out[7:13], out[13:])
 
     def sample_many(self, times) -> CartesianState:
-        """Samples at times (M,) [s], stacked: position (M, 3), orientation (M, 4), ..."""
-        states = [self.sample(float(t)) for t in np.asarray(times, dtype=float)]
-        return CartesianState(*(np.array(x) for x in zip(*states, strict=True)))
+        """Samples at times (M,) [s], stacked: position (M, 3), orientation (M, 4), ...
+        (rows of one array; each the values :meth:`sample` gives at that time)."""
+        times = np.asarray(times, dtype=float).ravel()
+        if not np.isfinite(times).all():
+            raise ValueError('times must be finite')
+        out = np.empty((len(times), 19))
+        s, target, profile = self.start, self.target, self._profile
+        rest = np.concatenate([target.position, target.orientation, np.zeros(12)])
+        before = np.concatenate([s.position, s.orientation, s.velocity, s.acceleration])
+        t0, t1 = self.start_time, self.end_time
+        for k, t in enumerate(times.tolist()):
+            if profile is None or t <= t0:
+                out[k] = before
+            elif t >= t1:
+                out[k] = rest
+            else:
+                y, yd, ydd = profile.at_time(t - t0)
+                path_state_into(np.asarray(y), np.asarray(yd), np.asarray(ydd), s.position,
+                                s.orientation, self._Qp, self._Qo, out[k])  # fmt: skip
+        return CartesianState(*(np.ascontiguousarray(out[:, a:b])
+                                for a, b in ((0, 3), (3, 7), (7, 13), (13, 19))))
 
 
 def joint_to_cartesian(kin: ToolKinematics, q, qd, qdd) -> CartesianState:
@@ -544,11 +563,9 @@ class CartesianPlanner:
         n = max(2, int(math.ceil(traj.duration / self.check_dt)) + 1)
         times = traj.start_time + np.linspace(0.0, traj.duration, n)
         st = traj.sample_many(times)
-        Ts = np.zeros((n, 4, 4))
-        Ts[:, 3, 3] = 1.0
-        for k in range(n):
-            Ts[k, :3, :3] = matrix_from_quat(st.orientation[k])
-        Ts[:, :3, 3] = st.position
+        Ts = np.empty((n, 4, 4))
+        if transforms_from_poses(st.position, st.orientation, Ts) >= 0:
+            raise ValueError('the path has a quaternion of zero norm')  # never: unit by build
         Q, bad = self.kin.ik_path(Ts, traj.branch, q0)
         if bad >= 0:
             where = np.round(st.position[bad], 4).tolist()
