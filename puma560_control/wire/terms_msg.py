@@ -113,8 +113,14 @@ def parse(data: np.ndarray) -> DynamicsTerms:
     The terms in ``data`` (175,) or (429,) float64 (the joint-space blocks, or all): views
     of ``data``, which the caller hands over (a fresh array: nothing else may write it).
     ValueError with the reason unless the values pass :func:`check_terms` and, for the task
-    blocks, :func:`task_terms.check`. Whether the task terms are the servo's own (their
-    source) is the servo's check.
+    blocks, :func:`task_terms.check` and a finite source. Whether the task terms are the
+    servo's own (their source) is the servo's check.
+
+    The values are first tested in one compiled call (:func:`terms_check.terms_ok`), which
+    accepts only what those checks accept; when it says ok they are skipped. When it says
+    not ok they run, and raise with their reasons exactly as without it, or accept: the
+    Python checks are the authority (the compiled test may be stricter, near a singular A
+    or Lambda, never more permissive).
     """
     if data.shape == (_SIZE,):
         layout = LAYOUT
@@ -131,6 +137,8 @@ def parse(data: np.ndarray) -> DynamicsTerms:
     t = DynamicsTerms(stamp=stamp, q=q, A=parts['A'].reshape(6, 6),
                       B=parts['B'].reshape(6, 15), C=parts['C'].reshape(6, 6), g=parts['g'],
                       task=task, source=source)  # fmt: skip
+    if data.dtype == np.float64 and (_terms_ok or _load_terms_ok())(data):
+        return t  # certainly what the checks below accept (terms_check)
     check_terms(t.A, t.B, t.C, t.g, t.q, t.stamp)
     if task is not None:
         task_msg.check(task, stamp)
@@ -138,6 +146,20 @@ def parse(data: np.ndarray) -> DynamicsTerms:
             raise ValueError('the task terms source (tool, damping_onset, max_damping) '
                              'contains NaN or infinite values')
     return t
+
+
+_terms_ok = None  # terms_check.terms_ok, once loaded
+
+
+def _load_terms_ok():
+    """:func:`terms_check.terms_ok`, imported when first needed: it imports numba (and
+    loads its compiled code), which every command-line tool importing the contract would
+    otherwise pay for (send_goal, record)."""
+    global _terms_ok
+    from puma560_control.wire.terms_check import terms_ok
+
+    _terms_ok = terms_ok
+    return terms_ok
 
 
 def unpack_terms(msg: Float64MultiArray) -> DynamicsTerms:
