@@ -45,7 +45,7 @@ def python_reason(data):
         check_terms(parts['A'].reshape(6, 6), parts['B'].reshape(6, 15),
                     parts['C'].reshape(6, 6), parts['g'], parts['q'], stamp)  # fmt: skip
         if data.shape == (429,):
-            tt, source = task_msg.from_parts(parts, parts['q'])
+            tt, source = task_msg.from_data(data[175:], parts['q'])
             task_msg.check(tt, stamp)
             if not np.isfinite(source).all():
                 raise ValueError('the task terms source (tool, damping_onset, max_damping) '

@@ -38,7 +38,7 @@ from puma560_control.wire.blocks import check_arrays, check_symmetric_pd
 if TYPE_CHECKING:
     from puma560_dynamics.operational import TaskTerms
 
-__all__ = ['BLOCKS', 'SIZE', 'TaskSource', 'check', 'data', 'from_parts', 'source_mismatch']
+__all__ = ['BLOCKS', 'SIZE', 'TaskSource', 'check', 'data', 'from_data', 'source_mismatch']
 
 BLOCKS = (('J', 36), ('Jbar', 36), ('Lambda', 36), ('D', 90), ('E', 36), ('measures', 3),
           ('damping', 1), ('tool', 12), ('damping_onset', 3), ('max_damping', 1))  # fmt: skip
@@ -68,19 +68,25 @@ class TaskSource(NamedTuple):
                                [self.max_damping]])  # fmt: skip
 
 
+_TaskTerms = None  # TaskTerms, once imported
+
+
 def _task_terms_type():
     """TaskTerms, imported when first needed: the contract imports this module for BLOCKS,
     and importing puma560_dynamics (numba, the models) would add ~0.6 s to every command-line
     tool that imports the contract (send_goal, record)."""
+    global _TaskTerms
     from puma560_dynamics.operational import TaskTerms
 
+    _TaskTerms = TaskTerms
     return TaskTerms
 
 
 def source_mismatch(got: np.ndarray, own: np.ndarray) -> str | None:
     """The reason task terms computed for the source values ``got`` (16,) are not for
     ``own`` (:meth:`TaskSource.values`), or None when they are."""
-    if got.shape == own.shape and np.abs(got - own).max() <= SOURCE_TOLERANCE:
+    if got.shape == own.shape and (got.tobytes() == own.tobytes()  # the same numbers: fast
+                                   or np.abs(got - own).max() <= SOURCE_TOLERANCE):
         return None
     if np.abs(got[:12] - own[:12]).max() > SOURCE_TOLERANCE:
         return ('computed for another tool frame: dynamics_node and servo_node have '
@@ -124,18 +130,22 @@ def data(terms: TaskTerms, source: TaskSource) -> np.ndarray:
                            [float(terms.damping)], source.values()]).astype(np.float64)
 
 
-def from_parts(parts: dict[str, np.ndarray], q: np.ndarray) -> tuple[TaskTerms, np.ndarray]:
-    """(TaskTerms at q, the source values (16,)) from the blocks of a message (views of one
-    array the caller owns: no copies)."""
-    terms = _task_terms_type()(
+_AT = {label: sum(n for _, n in BLOCKS[:k]) for k, (label, _) in enumerate(BLOCKS)}
+_SOURCE_AT = _AT['tool']  # tool, damping_onset, max_damping: the last 16 values
+
+
+def from_data(values: np.ndarray, q: np.ndarray) -> tuple[TaskTerms, np.ndarray]:
+    """(TaskTerms at q, the source values (16,)) from the task blocks ``values`` (SIZE,)
+    (a view of an array the caller owns): views, no copies."""
+    J, Jbar, Lambda, D, E, m = (_AT[k] for k in ('J', 'Jbar', 'Lambda', 'D', 'E', 'measures'))
+    terms = (_TaskTerms or _task_terms_type())(
         q=q,
-        J=parts['J'].reshape(6, 6),
-        Jbar=parts['Jbar'].reshape(6, 6),
-        Lambda=parts['Lambda'].reshape(6, 6),
-        D=parts['D'].reshape(6, 15),
-        E=parts['E'].reshape(6, 6),
-        measures=parts['measures'],
-        damping=float(parts['damping'][0]),
+        J=values[J:J + 36].reshape(6, 6),
+        Jbar=values[Jbar:Jbar + 36].reshape(6, 6),
+        Lambda=values[Lambda:Lambda + 36].reshape(6, 6),
+        D=values[D:D + 90].reshape(6, 15),
+        E=values[E:E + 36].reshape(6, 6),
+        measures=values[m:m + 3],
+        damping=float(values[_AT['damping']]),
     )
-    src = np.concatenate([parts['tool'], parts['damping_onset'], parts['max_damping']])
-    return terms, src
+    return terms, values[_SOURCE_AT:]

@@ -39,7 +39,6 @@ from puma560_control.wire.blocks import (
     check_arrays,
     check_layout,
     check_symmetric_pd,
-    split,
 )
 from puma560_control.wire.cdr_layout import multiarray_head
 
@@ -51,6 +50,7 @@ TASK_BLOCKS = BLOCKS + task_msg.BLOCKS
 LAYOUT = blocks_layout(BLOCKS)
 TASK_LAYOUT = blocks_layout(TASK_BLOCKS)
 _SIZE = sum(n for _, n in BLOCKS)
+_STAMP, _Q, _A, _B, _C, _G = (stride for _, _, stride in LAYOUT)
 _TASK_SIZE = _SIZE + task_msg.SIZE
 
 
@@ -122,21 +122,17 @@ def parse(data: np.ndarray) -> DynamicsTerms:
     Python checks are the authority (the compiled test may be stricter, near a singular A
     or Lambda, never more permissive).
     """
-    if data.shape == (_SIZE,):
-        layout = LAYOUT
-    elif data.shape == (_TASK_SIZE,):
-        layout = TASK_LAYOUT
-    else:
+    n = data.shape[0] if data.ndim == 1 else -1
+    if n != _SIZE and n != _TASK_SIZE:
         raise ValueError(f'expected {_SIZE} or {_TASK_SIZE} values, got {data.shape[0]}')
-    parts = split(data, layout)
-    stamp = float(parts['stamp'][0])
-    q = parts['q']
+    q = data[_Q:_Q + 6]
+    stamp = float(data[_STAMP])
     task = source = None
-    if layout is TASK_LAYOUT:
-        task, source = task_msg.from_parts(parts, q)
-    t = DynamicsTerms(stamp=stamp, q=q, A=parts['A'].reshape(6, 6),
-                      B=parts['B'].reshape(6, 15), C=parts['C'].reshape(6, 6), g=parts['g'],
-                      task=task, source=source)  # fmt: skip
+    if n == _TASK_SIZE:
+        task, source = task_msg.from_data(data[_SIZE:], q)
+    t = DynamicsTerms(stamp=stamp, q=q, A=data[_A:_A + 36].reshape(6, 6),
+                      B=data[_B:_B + 90].reshape(6, 15), C=data[_C:_C + 36].reshape(6, 6),
+                      g=data[_G:_G + 6], task=task, source=source)  # fmt: skip
     if data.dtype == np.float64 and (_terms_ok or _load_terms_ok())(data):
         return t  # certainly what the checks below accept (terms_check)
     check_terms(t.A, t.B, t.C, t.g, t.q, t.stamp)
