@@ -12,7 +12,11 @@ re-computed at its q (the tool Jacobian) and the damping schedule re-evaluated t
 after: one ``dynamics_terms`` with the task blocks, read by :class:`terms_msg.TermsReader`
 (layout bytes compared, values copied once), values checked (:func:`terms_msg.parse`), and
 the carried source (tool, damping schedule) compared with the servo's
-(:func:`task_terms.source_mismatch`). Rounds interleave the variants; each figure is the
+(:func:`task_terms.source_mismatch`); its values checked by the Python checks alone
+(:func:`terms_msg.check_terms`, :func:`task_terms.check`), as parse did before the compiled
+check (reproduced here as it was). after, compiled check: the same through today's
+:func:`terms_msg.parse`, whose compiled test (:func:`terms_check.terms_ok`) skips the
+Python checks for a valid message. Rounds interleave the variants; each figure is the
 median over rounds of the per-call mean [µs], and the ratios are taken within the run.
 """
 
@@ -40,6 +44,7 @@ from puma560_control.wire.blocks import (  # noqa: E402
 from puma560_control.wire.contract import BLOCKS, TASK_BLOCKS, LabelledArrayWire  # noqa: E402
 from puma560_control.wire.terms_msg import (  # noqa: E402
     LAYOUT,
+    TASK_LAYOUT,
     TermsReader,
     check_terms,
     parse,
@@ -89,6 +94,27 @@ def former_task(raw: bytes, kin: ToolKinematics):
     return tt
 
 
+def python_checked(data: np.ndarray):
+    """parse as it was before the compiled check: views by a dict of blocks, the source
+    concatenated, every value through the Python checks."""
+    layout = TASK_LAYOUT if data.shape == (429,) else LAYOUT
+    p = split(data, layout)
+    stamp, q = float(p['stamp'][0]), p['q']
+    A, B, C, g = p['A'].reshape(6, 6), p['B'].reshape(6, 15), p['C'].reshape(6, 6), p['g']
+    check_terms(A, B, C, g, q, stamp)
+    if layout is LAYOUT:
+        return None
+    tt = TaskTerms(q=q, J=p['J'].reshape(6, 6), Jbar=p['Jbar'].reshape(6, 6),
+                   Lambda=p['Lambda'].reshape(6, 6), D=p['D'].reshape(6, 15),
+                   E=p['E'].reshape(6, 6), measures=p['measures'],
+                   damping=float(p['damping'][0]))  # fmt: skip
+    source = np.concatenate([p['tool'], p['damping_onset'], p['max_damping']])
+    task_msg.check(tt, stamp)
+    if not np.isfinite(source).all():
+        raise ValueError('source')
+    return source
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     ap.add_argument('--rounds', type=int, default=7)
@@ -109,9 +135,17 @@ def main(argv=None) -> int:
     reader = TermsReader()
 
     def after_joint():
-        parse(reader.read(raw_dyn))
+        python_checked(reader.read(raw_dyn))
 
     def after_cartesian():
+        got = python_checked(reader.read(raw_both))
+        if np.abs(got - own).max() > task_msg.SOURCE_TOLERANCE:  # source_mismatch as it was
+            raise ValueError('source')
+
+    def compiled_joint():
+        parse(reader.read(raw_dyn))
+
+    def compiled_cartesian():
         t = parse(reader.read(raw_both))
         if task_msg.source_mismatch(t.source, own) is not None:
             raise ValueError('source')
@@ -119,9 +153,11 @@ def main(argv=None) -> int:
     variants = {
         'before, joint (dynamics_terms)': lambda: former_dynamics(raw_dyn),
         'after, joint (dynamics_terms)': after_joint,
+        'after, compiled check, joint': compiled_joint,
         'before, Cartesian (dynamics_terms + task_terms)': lambda: (
             former_dynamics(raw_dyn), former_task(raw_task, kin)),
         'after, Cartesian (dynamics_terms with the task blocks)': after_cartesian,
+        'after, compiled check, Cartesian': compiled_cartesian,
     }
     for fn in variants.values():  # warm (numba, caches)
         fn()
@@ -137,7 +173,10 @@ def main(argv=None) -> int:
     bj, aj = med['before, joint (dynamics_terms)'], med['after, joint (dynamics_terms)']
     bc = med['before, Cartesian (dynamics_terms + task_terms)']
     ac = med['after, Cartesian (dynamics_terms with the task blocks)']
+    cj, cc = med['after, compiled check, joint'], med['after, compiled check, Cartesian']
     print(f'  ratio after/before, joint: {aj / bj:.3f}; Cartesian: {ac / bc:.3f}')
+    print(f'  ratio compiled check/after, joint: {cj / aj:.3f}; Cartesian: {cc / ac:.3f} '
+          f'(compiled check/before: {cj / bj:.3f}; {cc / bc:.3f})')
     return 0
 
 
