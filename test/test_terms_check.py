@@ -259,3 +259,20 @@ def test_pd_on_one_triangle_only_is_refused(label):
         reason = python_reason(data)
         assert (reason is None) == (lower < upper)  # the lower triangle is PD
         assert parse_reason(data) == reason
+
+
+def test_source_mismatch_same_verdicts_with_its_equal_bytes_shortcut():
+    """Equal bytes answer at once; rounding (1e-13, -0.0 for 0.0) is still the same source;
+    beyond 1e-12 the reason names the block."""
+    own = SOURCE.values()
+    assert task_msg.source_mismatch(own.copy(), own) is None
+    rounded = own + 1e-13
+    rounded[own == 0.0] = -0.0
+    assert rounded.tobytes() != own.tobytes()
+    assert task_msg.source_mismatch(rounded, own) is None
+    for k, words in ((3, 'tool frame'), (13, 'damping schedule'), (15, 'damping schedule')):
+        other = own.copy()
+        other[k] += 1e-9
+        assert words in task_msg.source_mismatch(other, own)
+    parsed = parse(message(Q0)).source
+    assert parsed.shape == (16,) and task_msg.source_mismatch(parsed, own) is None

@@ -130,22 +130,22 @@ def data(terms: TaskTerms, source: TaskSource) -> np.ndarray:
                            [float(terms.damping)], source.values()]).astype(np.float64)
 
 
-_AT = {label: sum(n for _, n in BLOCKS[:k]) for k, (label, _) in enumerate(BLOCKS)}
-_SOURCE_AT = _AT['tool']  # tool, damping_onset, max_damping: the last 16 values
+# offsets of the blocks in the task values; tool, damping_onset, max_damping: the last 16
+_J, _JBAR, _LAMBDA, _D, _E, _MEASURES, _DAMPING, _SOURCE = (
+    sum(n for _, n in BLOCKS[:k]) for k in range(8))
 
 
 def from_data(values: np.ndarray, q: np.ndarray) -> tuple[TaskTerms, np.ndarray]:
     """(TaskTerms at q, the source values (16,)) from the task blocks ``values`` (SIZE,)
     (a view of an array the caller owns): views, no copies."""
-    J, Jbar, Lambda, D, E, m = (_AT[k] for k in ('J', 'Jbar', 'Lambda', 'D', 'E', 'measures'))
     terms = (_TaskTerms or _task_terms_type())(
         q=q,
-        J=values[J:J + 36].reshape(6, 6),
-        Jbar=values[Jbar:Jbar + 36].reshape(6, 6),
-        Lambda=values[Lambda:Lambda + 36].reshape(6, 6),
-        D=values[D:D + 90].reshape(6, 15),
-        E=values[E:E + 36].reshape(6, 6),
-        measures=values[m:m + 3],
-        damping=float(values[_AT['damping']]),
+        J=values[_J:_J + 36].reshape(6, 6),
+        Jbar=values[_JBAR:_JBAR + 36].reshape(6, 6),
+        Lambda=values[_LAMBDA:_LAMBDA + 36].reshape(6, 6),
+        D=values[_D:_D + 90].reshape(6, 15),
+        E=values[_E:_E + 36].reshape(6, 6),
+        measures=values[_MEASURES:_MEASURES + 3],
+        damping=float(values[_DAMPING]),
     )
-    return terms, values[_SOURCE_AT:]
+    return terms, values[_SOURCE:]
