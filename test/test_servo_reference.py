@@ -154,3 +154,16 @@ def test_the_compiled_ik_of_the_baseline_is_ik_branchs_to_the_bit():
                 np.testing.assert_array_equal(got, want)
                 solved += 1
     assert solved > 400
+
+
+def test_streamed_targets_share_one_line_a_second():
+    """Targets taken less than POSE_LINE_INTERVAL_S (state time) after the last logged one
+    are counted, not logged one by one; the next line says how many."""
+    r, log, stats = reference()
+    for k in range(12):  # 10 Hz
+        t = 0.1 * k
+        r.pose(target(), t, r.joint_start(t, Q0)[0])
+    accepted = [m for _, m in log.lines if m.startswith('target_pose accepted')]
+    assert stats['poses'] == 12 and len(accepted) == 2
+    assert 'more accepted' not in accepted[0]
+    assert accepted[1].endswith('(9 more accepted since the last such line)')

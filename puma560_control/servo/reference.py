@@ -18,6 +18,7 @@ Cartesian sample by IK on the path's branch (:meth:`ActiveReference.ik`).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -46,6 +47,10 @@ from puma560_dynamics.tool_kinematics import ToolKinematics
 __all__ = ['ActiveReference', 'points_of', 'NO_THRESHOLDS']
 
 NO_THRESHOLDS = SingularityThresholds(0.0, 0.0, 0.0)  # a checked path's IK: no refusal
+# [s] of state time: targets taken closer than this to the last one logged (a stream) get no
+# line of their own (a line costs the loop ~0.5 ms of the interpreter lock: rclpy's logger);
+# they are counted in the next line and in the status line's target poses
+POSE_LINE_INTERVAL_S = 1.0
 
 
 class _Points(Sequence):
@@ -91,6 +96,8 @@ class ActiveReference:
         self.stats = stats
         self.traj: Trajectory | CartesianTrajectory | None = None
         self.ref: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._pose_line_t = -math.inf  # the state time of the last 'target_pose accepted'
+        self._poses_unlogged = 0  # targets taken since, without their own line
 
     @property
     def cartesian(self) -> bool:
@@ -177,28 +184,38 @@ class ActiveReference:
             else:
                 self.log.info(text)
 
-    def plan_pose(self, target: PoseTarget, t: float, q: np.ndarray) -> CartesianTrajectory:
+    def plan_pose(self, target: PoseTarget, t: float, q: np.ndarray,
+                  plan=None) -> CartesianTrajectory:  # fmt: skip
         """The plan of a validated target from the active reference's state at t [s]; not
-        yet taken (:meth:`take_pose`). PoseRejected with its reason."""
+        yet taken (:meth:`take_pose`). PoseRejected with its reason. ``plan``: what plans
+        it (target, t, start, q_start), default the planner's ``plan`` (a planning process's
+        equal one: :class:`~.plan_worker.PlanWorker`)."""
         try:
             start, q_start = self.cartesian_start(t, q)
         except PoseRejected as exc:
             raise PoseRejected('start', f'the active reference has no Cartesian state here '
                                         f'({exc})') from None  # fmt: skip
-        return self.planner.plan(target, t, start, q_start)
+        return (plan or self.planner.plan)(target, t, start, q_start)
 
     def take_pose(self, target: PoseTarget, traj: CartesianTrajectory, t: float,
                   log: bool = True) -> list[tuple[str, str]]:  # fmt: skip
         """Make the plan ``traj`` of ``target`` (planned at t [s]) the active reference; its
-        log line logged, or only returned with ``log=False``."""
+        log line logged, or only returned with ``log=False``; none for a target within
+        POSE_LINE_INTERVAL_S of the last one with a line (counted in the next)."""
         self.traj = traj
         self.stats['goals'] += 1
         self.stats['poses'] += 1
+        if t - self._pose_line_t < POSE_LINE_INTERVAL_S:  # streamed targets: counted only
+            self._poses_unlogged += 1
+            return []
         p, o = np.round(target.position, 4).tolist(), np.round(target.orientation, 4).tolist()
         slow = f', slowed down {traj.slowdown:.2f} x for the joint rates' if traj.slowdown > 1 \
             else ''  # fmt: skip
+        more = (f' ({self._poses_unlogged} more accepted since the last such line)'
+                if self._poses_unlogged else '')  # fmt: skip
+        self._pose_line_t, self._poses_unlogged = t, 0
         lines = [('info', f'target_pose accepted: {p} m, {o} in {target.frame_id}, ends at '
-                          f'{traj.end_time - t:.3f} s from now{slow}')]  # fmt: skip
+                          f'{traj.end_time - t:.3f} s from now{slow}{more}')]  # fmt: skip
         if log:
             self.emit(lines)
         return lines
