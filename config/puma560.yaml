@@ -96,7 +96,7 @@ servo_node:
     target_frames: [base_link]
     quaternion_tolerance: 0.001
     task_terms_on_demand: true       # task blocks requested while a Cartesian target is on
-    planning: auto                   # targets planned in a thread (inline with use_sim_time)
+    planning: auto                   # a planning process (inline with use_sim_time)
     plan_lead_s: 0.02                # [s] from a target's arrival to its plan's first period
     plan_inline_points: 4            # joint goals up to this size planned in the callback
     tool_offset: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]   # as dynamics_node's

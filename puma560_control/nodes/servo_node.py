@@ -70,11 +70,14 @@ targets replace each other without a jump. A rejected target is logged with its 
 ``singularity``, ``joint_limit``, ``joint_rate``, ``planning``: :data:`cartesian.REASONS`),
 throttled per reason, and changes nothing.
 
-Planning off the loop (``planning: thread``, the default outside simulated time): the
-callback validates a target (or a joint goal of more than ``plan_inline_points`` points)
-and hands it to a planning thread, which plans it (about 3 ms) from the active reference's
-state ``plan_lead_s`` ahead; the period at that time swaps it in (no jump; the newest of
-several requests wins, none is planned twice; a late plan is planned again;
+Planning off the loop (``planning: process``, the default outside simulated time, or
+``thread``): the callback validates a target (or a joint goal of more than
+``plan_inline_points`` points) and hands it to a planning thread, which plans it from the
+active reference's state ``plan_lead_s`` ahead (with ``process``, a target's path check, a
+few ms of Python, in a planning process: :mod:`puma560_control.servo.plan_worker`, so that
+it does not hold the interpreter lock the periods need); the period at that time swaps it
+in (no jump; the newest of several requests wins, none is planned twice; a late plan is
+planned again;
 :mod:`puma560_control.servo.plan_handover`). With ``use_sim_time`` (``planning: auto``) or
 ``planning: inline`` it is planned in the callback and taken at once (deterministic
 lockstep). ``~/plan`` (std_msgs/Float64MultiArray, :data:`contract.PLAN_BLOCKS`, latched):
@@ -137,7 +140,7 @@ from trajectory_msgs.msg import JointTrajectory
 from puma560_control.nodes.node_params import RuntimeParameters, declare_parameters
 from puma560_control.nodes.runner import run
 from puma560_control.nodes.scheduling import Scheduling
-from puma560_control.nodes.servo_params import PARAMS, servo_config
+from puma560_control.nodes.servo_params import PARAMS, planning, servo_config
 from puma560_control.servo.loop_stats import LoopStats
 from puma560_control.servo.model_source import ModelSource, payload_from_inertia
 from puma560_control.servo.servo_core import Log, ServoCore, points_of
@@ -239,6 +242,7 @@ class ServoNode(Node):
                                         self._apply_parameters, logger.info)  # fmt: skip
         self.scheduling = Scheduling.of(p)  # applied by the runner (:mod:`scheduling`)
         self._planner: threading.Thread | None = None
+        self.planning = planning(p['planning'], self._sim_time())
         if self.core.deferred:
             # A thread waiting for the GIL takes it from a running one after the switch
             # interval (5 ms by default): the period's thread must not wait that long while
@@ -256,8 +260,17 @@ class ServoNode(Node):
         return bool(self.get_parameter('use_sim_time').value)
 
     def _plan_loop(self) -> None:
-        """The planning thread (``planning: thread``): plans requests until destroyed."""
+        """The planning thread (``planning: thread`` or ``process``): plans requests until
+        destroyed; with ``process`` it starts the planning process first, and ends it."""
         h = self.core.handover
+        try:
+            if self.planning == 'process' and not h.closed:
+                self.core.start_worker()
+            self._plan_requests(h)
+        finally:
+            self.core.close_worker()
+
+    def _plan_requests(self, h) -> None:
         while not h.closed:
             try:
                 self.core.plan_next(0.5)
@@ -269,7 +282,7 @@ class ServoNode(Node):
     def destroy_node(self):
         self.core.handover.close()
         if self._planner is not None:
-            self._planner.join(5.0)
+            self._planner.join(10.0)  # a planning process starting: its warm-up first
         return super().destroy_node()
 
     # -- run-time parameters (node_params.RuntimeParameters) ----------------------------

@@ -144,10 +144,11 @@ PARAMS = [
     Param('task_terms_on_demand', True, 'request the task blocks of dynamics_terms '
           '(task_terms_request) only while a Cartesian target is pending or active: '
           'joint-space control pays nothing for them; false: always', 'bool'),
-    Param('planning', 'auto', "where targets and long joint goals are planned: 'thread' "
-          "(a planning thread; swapped in plan_lead_s later), 'inline' (in the callback, "
-          "at once: lockstep) or 'auto' (inline with use_sim_time, else thread)", 'str',
-          one_of('auto', *PLANNING)),
+    Param('planning', 'auto', "where targets and long joint goals are planned: 'process' "
+          "(a planning thread, the targets' path checks in a planning process; swapped in "
+          "plan_lead_s later), 'thread' (all in a planning thread), 'inline' (in the "
+          "callback, at once: lockstep) or 'auto' (inline with use_sim_time, else "
+          'process)', 'str', one_of('auto', 'process', *PLANNING)),
     Param('plan_lead_s', 0.02, "planning: thread: from a target's arrival to the period its "
           'plan starts at [s]', 'float', positive),
     Param('plan_inline_points', 4, 'planning: thread: joint goals up to this many points '
@@ -160,10 +161,16 @@ PARAMS = [
 
 def planning(choice: str, sim_time: bool) -> str:
     """The ``planning`` parameter's choice resolved: 'auto' is 'inline' in simulated time
-    (lockstep: deterministic), else 'thread'."""
+    (lockstep: deterministic), else 'process'."""
     if choice != 'auto':
         return choice
-    return 'inline' if sim_time else 'thread'
+    return 'inline' if sim_time else 'process'
+
+
+def _core_planning(resolved: str) -> str:
+    """The core's ``planning`` (inline or thread) of a resolved choice: 'process' is a
+    planning thread whose targets' path checks servo_node hands to a planning process."""
+    return 'thread' if resolved == 'process' else resolved
 
 
 def servo_config(p: dict, sim_time: bool = False) -> ServoConfig:
@@ -196,7 +203,8 @@ def servo_config(p: dict, sim_time: bool = False) -> ServoConfig:
         max_damping=p['max_damping'], path_check_dt=p['path_check_dt'],
         max_replans=p['max_replans'], target_frames=p['target_frames'],
         quaternion_tolerance=p['quaternion_tolerance'],
-        tool=tool_transform(p['tool_offset']), planning=planning(p['planning'], sim_time),
+        tool=tool_transform(p['tool_offset']),
+        planning=_core_planning(planning(p['planning'], sim_time)),
         plan_lead_s=p['plan_lead_s'], plan_inline_points=p['plan_inline_points'])  # fmt: skip
 
 

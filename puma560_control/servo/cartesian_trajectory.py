@@ -79,6 +79,8 @@ __all__ = [
     'CartesianState',
     'CartesianTrajectory',
     'CartesianPlanner',
+    'PathPlan',
+    'PathAxes',
     'joint_to_cartesian',
     'cartesian_to_joint',
     'path_to_joint',
@@ -101,6 +103,10 @@ class PoseRejected(GoalRejected):
     def __init__(self, reason: str, message: str):
         super().__init__(f'{reason}: {message}', INVALID_GOAL)
         self.reason = reason
+        self.detail = message
+
+    def __reduce__(self):  # pickled as it was made (a planning process's refusal)
+        return (type(self), (self.reason, self.detail))
 
 
 @dataclass(frozen=True, eq=False)
@@ -256,6 +262,48 @@ def _frame_along(u: np.ndarray) -> np.ndarray:
     return np.column_stack([e1, e2, np.cross(e1, e2)])
 
 
+class PathAxes(NamedTuple):
+    """The path frames of a motion from a start state to a target (Qp, Qo (3, 3): x along
+    the translation and the rotation vector) and the six axes' start velocity and
+    acceleration and distance (lists: ruckig's inputs)."""
+
+    Qp: np.ndarray
+    Qo: np.ndarray
+    velocity: list
+    acceleration: list
+    distance: list
+
+
+def _axes(target: PoseTarget, s0: CartesianState) -> PathAxes:
+    dp = target.position - s0.position
+    R0 = matrix_from_quat(s0.orientation)
+    phi = log_so3(matrix_from_quat(target.orientation) @ R0.T)
+    Qp, Qo = _frame_along(dp), _frame_along(phi)
+    return PathAxes(Qp, Qo,
+                    np.concatenate([Qp.T @ s0.velocity[:3], Qo.T @ s0.velocity[3:]]).tolist(),
+                    np.concatenate([Qp.T @ s0.acceleration[:3],
+                                    Qo.T @ s0.acceleration[3:]]).tolist(),
+                    [float(np.linalg.norm(dp)), 0.0, 0.0, float(np.linalg.norm(phi)), 0.0,
+                     0.0])  # fmt: skip
+
+
+class PathPlan(NamedTuple):
+    """What the planner settled on for a target (:meth:`CartesianPlanner.plan_path`): the
+    Cartesian limits of the profile (after any slowdown), the IK branch, the slowdown
+    factor, the path axes (:class:`PathAxes`), and the checked joint path (path_t (M,) [s],
+    path_q (M, 6) [rad]) with its smallest singularity measures (3,). Plain values: a
+    planning process sends it back, :meth:`CartesianPlanner.rebuild` makes the trajectory
+    of it."""
+
+    limits: CartesianLimits
+    branch: Branch
+    slowdown: float
+    axes: PathAxes
+    path_t: np.ndarray
+    path_q: np.ndarray
+    min_measures: np.ndarray
+
+
 class CartesianTrajectory:
     """
     A Cartesian reference defined for every t [s] (module docstring). Build with
@@ -282,6 +330,8 @@ class CartesianTrajectory:
         self.end_time = self.start_time + self.duration
         self.branch = branch
         self.slowdown = 1.0
+        self.limits: CartesianLimits | None = None  # those of the profile (planned ones)
+        self.axes: PathAxes | None = None  # its path axes (planned ones)
         self.path_t = np.zeros(0)
         self.path_q = np.zeros((0, 6))
         self.min_measures = np.full(3, np.inf)
@@ -499,11 +549,13 @@ class CartesianPlanner:
         del q_goal  # reachable; the path check below solves it again, tracked
         limits = self.limits
         slowdown = 1.0
+        axes = _axes(target, s0)
         for attempt in range(self.max_replans + 1):
-            traj = self._profile(target, start_time, s0, limits, branch)
+            traj = self._profile_of(target, start_time, s0, axes, limits, branch)
             ratio = self._check_path(traj, q0)
             if ratio <= 1.0:
                 traj.slowdown = slowdown
+                traj.limits, traj.axes = limits, axes
                 return traj
             if attempt == self.max_replans:
                 break
@@ -515,6 +567,28 @@ class CartesianPlanner:
                                          f'{ratio:.3g} even after slowing down '
                                          f'{slowdown:.3g} times')  # fmt: skip
 
+    def plan_path(self, target: PoseTarget, start_time: float, start, q_start) -> PathPlan:
+        """:meth:`plan`, answered as a :class:`PathPlan` (plain values: what a planning
+        process sends back); :meth:`rebuild` makes the trajectory of it."""
+        traj = self.plan(target, start_time, start, q_start)
+        return PathPlan(traj.limits, traj.branch, traj.slowdown, traj.axes, traj.path_t,
+                        traj.path_q, traj.min_measures)  # fmt: skip
+
+    def rebuild(self, target: PoseTarget, start_time: float, start,
+                path: PathPlan) -> CartesianTrajectory:  # fmt: skip
+        """The trajectory :meth:`plan` gave for these arguments, from its :class:`PathPlan`
+        (made by :meth:`plan_path` of an equal planner, e.g. in a planning process): the
+        profile computed again with the limits the checks settled on (ruckig is
+        deterministic: the same trajectory to the bit), the checks' results attached."""
+        if not isinstance(path, PathPlan):
+            raise ValueError(f'path must be a PathPlan, got {type(path).__name__}')
+        traj = self._profile_of(target, start_time, _state(start), path.axes, path.limits,
+                                path.branch)  # fmt: skip
+        traj.slowdown = path.slowdown
+        traj.limits, traj.axes = path.limits, path.axes
+        traj.path_t, traj.path_q, traj.min_measures = path.path_t, path.path_q, path.min_measures
+        return traj
+
     def _check_start(self, q0: np.ndarray) -> None:
         m = self.kin.singularity(q0)
         for name, value, low in zip(m._fields, m, self.thresholds, strict=True):
@@ -523,20 +597,14 @@ class CartesianPlanner:
                                             f'({name} measure {value:.3g} < {low:.3g}): move '
                                             'away with a joint goal first')  # fmt: skip
 
-    def _profile(self, target: PoseTarget, t0: float, s0: CartesianState,
-                 lim: CartesianLimits, branch: Branch) -> CartesianTrajectory:  # fmt: skip
-        dp = target.position - s0.position
-        R0 = matrix_from_quat(s0.orientation)
-        phi = log_so3(matrix_from_quat(target.orientation) @ R0.T)
-        Qp, Qo = _frame_along(dp), _frame_along(phi)
+    def _profile_of(self, target: PoseTarget, t0: float, s0: CartesianState, axes: PathAxes,
+                    lim: CartesianLimits, branch: Branch) -> CartesianTrajectory:  # fmt: skip
+        Qp, Qo = axes.Qp, axes.Qo
         inp = ruckig.InputParameter(6)
         inp.current_position = [0.0] * 6
-        inp.current_velocity = np.concatenate([Qp.T @ s0.velocity[:3],
-                                               Qo.T @ s0.velocity[3:]]).tolist()
-        inp.current_acceleration = np.concatenate([Qp.T @ s0.acceleration[:3],
-                                                   Qo.T @ s0.acceleration[3:]]).tolist()
-        inp.target_position = [float(np.linalg.norm(dp)), 0.0, 0.0,
-                               float(np.linalg.norm(phi)), 0.0, 0.0]  # fmt: skip
+        inp.current_velocity = axes.velocity
+        inp.current_acceleration = axes.acceleration
+        inp.target_position = axes.distance
         inp.target_velocity = [0.0] * 6
         inp.target_acceleration = [0.0] * 6
         inp.max_velocity = [lim.velocity] * 3 + [lim.angular_velocity] * 3

@@ -111,6 +111,7 @@ from puma560_control.servo.dac import DAC
 from puma560_control.servo.lost_state import LostStatePolicy
 from puma560_control.servo.period import CompiledPeriod
 from puma560_control.servo.plan_handover import PlanHandover, ReadyPlan
+from puma560_control.servo.plan_worker import PlanWorker, PlanWorkerLost
 from puma560_control.servo.reference import ActiveReference, points_of
 from puma560_control.servo.servo_stats import ServoStats
 from puma560_control.servo.state_input import Decimator, JointStateInput
@@ -295,6 +296,7 @@ class ServoCore:
         self.plan_lead = float(c.plan_lead_s)
         self.plan_inline_points = int(c.plan_inline_points)
         self.handover = PlanHandover()
+        self.worker: PlanWorker | None = None  # a planning process (start_worker), if any
         self._last_t = -math.inf  # the stamp of the last period [s]
         self._plan_s = 0.0  # wall time the last plan took [s]
         self._swap_lines: list = []  # the log lines of the last swap (the planning thread's)
@@ -518,7 +520,7 @@ class ServoCore:
             t_swap = self.state.stamp + lead
             q = self.state.q
             if pose:
-                traj = self.reference.plan_pose(req.item, t_swap, q)
+                traj = self._plan_pose(req.item, t_swap, q)
             else:
                 traj = self.reference.joint_goal(req.item, t_swap, q)
             self._plan_s = time.perf_counter() - started
@@ -534,6 +536,48 @@ class ServoCore:
             self.reference.emit(lines)
         h.finish()
         return True
+
+    def _plan_pose(self, target, t_swap: float, q: np.ndarray) -> CartesianTrajectory:
+        """A target's plan for the planning thread: its path checked in the planning process
+        when there is one (the same trajectory), else here. A lost process is logged and
+        the targets are planned here from then on."""
+        w = self.worker
+        if w is not None:
+            try:
+                return self.reference.plan_pose(
+                    target, t_swap, q, plan=lambda *a: w.plan(self.reference.planner, *a))
+            except PlanWorkerLost as exc:
+                self.worker = None
+                w.close()
+                self.log.error(f'{exc}: planning targets in the planning thread from now on')
+        return self.reference.plan_pose(target, t_swap, q)
+
+    def start_worker(self) -> bool:
+        """The planning thread (servo_node's ``planning: process``): start the planning
+        process (:mod:`~.plan_worker`) and plan a warm-up target in it (its imports and
+        compiled code loaded before the first target); until then, and if it fails (logged),
+        targets are planned in the thread. Whether it runs."""
+        try:
+            w = PlanWorker()
+        except OSError as exc:
+            self.log.error(f'planning process not started ({exc}): planning targets in the '
+                           'planning thread')  # fmt: skip
+            return False
+        try:
+            _warm_worker(self, w)
+        except PlanWorkerLost as exc:
+            w.close()
+            self.log.error(f'{exc}: planning targets in the planning thread')
+            return False
+        self.worker = w
+        self.log.info(f'planning process started (pid {w.pid})')
+        return True
+
+    def close_worker(self) -> None:
+        """End the planning process, if any (the planning thread, on its way out)."""
+        w, self.worker = self.worker, None
+        if w is not None:
+            w.close()
 
     def _swap(self, ready: ReadyPlan, t: float) -> None:
         """The first period at or after a ready plan's t_swap: take it (no jump: it starts
@@ -657,6 +701,22 @@ class ServoCore:
         return self.stats.status_line()
 
 
+def _warm_target(core: ServoCore):
+    """(the start state, q, a 1 cm target from it) of the warm-up plans."""
+    q = _WARM_Q
+    s = joint_to_cartesian(core.kin, q, np.zeros(6), np.zeros(6))
+    return s, q, validate_pose(s.position + [0.0, 0.0, -0.01], s.orientation)
+
+
+def _warm_worker(core: ServoCore, worker: PlanWorker) -> None:
+    """The warm-up plan in a new planning process (PlanWorkerLost if it does not answer)."""
+    s, q, target = _warm_target(core)
+    try:
+        worker.plan(core.planner, target, 0.0, s, q)
+    except ValueError:  # limits that refuse even this: it answered
+        pass
+
+
 def _warm_cartesian(core: ServoCore) -> None:
     """Compile (or load from numba's cache) everything a Cartesian target and the
     task_terms use, before the first one arrives: the first would otherwise stall the
@@ -667,10 +727,9 @@ def _warm_cartesian(core: ServoCore) -> None:
     source = task_msg.TaskSource.of(core.kin.tool, core.onset, core.max_damping)
     got = parse(terms_data(A, B, C, g, q, 0.0, tt, source))
     task_msg.source_mismatch(got.source, core.terms_policy.source)
-    s = joint_to_cartesian(core.kin, q, np.zeros(6), np.zeros(6))
+    s, _, target = _warm_target(core)
     ref = (np.empty(6), np.empty(6), np.empty(6))
     core.period.cartesian((A, B, C, g), tt, q, np.zeros(6), s, ref)
-    target = validate_pose(s.position + [0.0, 0.0, -0.01], s.orientation)
     try:
         traj = core.planner.plan(target, 0.0, s, q)
         traj.sample(0.5 * traj.duration)
