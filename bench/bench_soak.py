@@ -23,7 +23,8 @@ that, until the end:
   minutes (0: never): the servo evaluates locally meanwhile and takes the new node's terms
   (the viewer and recorder are not attached: follow-up);
 - samples every ``--rss-every`` s (default 10) the RSS (VmRSS of /proc/<pid>/status) of
-  each process, and collects /diagnostics (loop rate, missed periods) and /rosout
+  each process (the servo's planning process too, the container's child), and collects
+  /diagnostics (loop rate, missed periods) and /rosout
   (warnings and errors, counted by kind: the text before the first ':' or digit).
 
 ``--goal-every S`` sends the next goal S s after the last, reached or not (a fixed load:
@@ -74,6 +75,29 @@ def rss_kb(pid: int) -> int | None:
                 return int(line.split()[1])
     except OSError:
         return None
+    return None
+
+
+def planning_process(pid: int) -> int | None:
+    """The planning process of the servo in process ``pid`` (its child
+    ``python -m puma560_control.servo.plan_worker``, servo_node's ``planning: process``),
+    or None."""
+    try:
+        tasks = list(Path(f'/proc/{pid}/task').iterdir())
+    except OSError:
+        return None
+    for task in tasks:
+        try:
+            children = (task / 'children').read_text().split()
+        except OSError:
+            continue
+        for child in children:
+            try:
+                cmd = Path(f'/proc/{child}/cmdline').read_bytes().split(b'\0')
+            except OSError:
+                continue
+            if b'puma560_control.servo.plan_worker' in cmd:
+                return int(child)
     return None
 
 
@@ -284,6 +308,10 @@ def main(argv=None) -> int:
                     key = name if name == 'container' else f'{name}#{restarts}'
                     rss[key].append((round(now, 1), rss_kb(p.pid)))
                     pids[key] = p.pid
+                planner = planning_process(procs['container'].pid)
+                if planner is not None:  # the servo's planning process, once it runs
+                    rss['planning process'].append((round(now, 1), rss_kb(planner)))
+                    pids['planning process'] = planner
                 next_rss += args.rss_every
             if now >= next_restart:
                 os.killpg(procs['dynamics_node'].pid, signal.SIGKILL)
@@ -329,6 +357,9 @@ def main(argv=None) -> int:
         for name, p in procs.items():
             key = name if name == 'container' else f'{name}#{restarts}'
             rss[key].append((round(time.monotonic() - t0, 1), rss_kb(p.pid)))
+        planner = planning_process(procs['container'].pid)
+        if planner is not None:
+            rss['planning process'].append((round(time.monotonic() - t0, 1), rss_kb(planner)))
     finally:
         rcs = loopmon.stop_all(list(procs.values()))
         ex.shutdown()
