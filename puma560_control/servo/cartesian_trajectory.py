@@ -330,8 +330,6 @@ class CartesianTrajectory:
         self.end_time = self.start_time + self.duration
         self.branch = branch
         self.slowdown = 1.0
-        self.limits: CartesianLimits | None = None  # those of the profile (planned ones)
-        self.axes: PathAxes | None = None  # its path axes (planned ones)
         self.path_t = np.zeros(0)
         self.path_q = np.zeros((0, 6))
         self.min_measures = np.full(3, np.inf)
@@ -526,6 +524,12 @@ class CartesianPlanner:
         configuration of the start pose (the branch to track). PoseRejected with the reason
         if the path fails a check (module docstring); ValueError for bad arguments.
         """
+        return self._plan(target, start_time, start, q_start)[0]
+
+    def _plan(self, target: PoseTarget, start_time: float, start, q_start
+              ) -> tuple[CartesianTrajectory, CartesianLimits, PathAxes]:  # fmt: skip
+        """:meth:`plan`, with what it settled on: (trajectory, the profile's limits after any
+        slowdown, the path axes)."""
         if not isinstance(target, PoseTarget):
             raise ValueError(f'target must be a PoseTarget (validate_pose), got '
                              f'{type(target).__name__}')  # fmt: skip
@@ -555,8 +559,7 @@ class CartesianPlanner:
             ratio = self._check_path(traj, q0)
             if ratio <= 1.0:
                 traj.slowdown = slowdown
-                traj.limits, traj.axes = limits, axes
-                return traj
+                return traj, limits, axes
             if attempt == self.max_replans:
                 break
             # time scaling by c divides velocities by c and accelerations by c^2
@@ -570,9 +573,9 @@ class CartesianPlanner:
     def plan_path(self, target: PoseTarget, start_time: float, start, q_start) -> PathPlan:
         """:meth:`plan`, answered as a :class:`PathPlan` (plain values: what a planning
         process sends back); :meth:`rebuild` makes the trajectory of it."""
-        traj = self.plan(target, start_time, start, q_start)
-        return PathPlan(traj.limits, traj.branch, traj.slowdown, traj.axes, traj.path_t,
-                        traj.path_q, traj.min_measures)  # fmt: skip
+        traj, limits, axes = self._plan(target, start_time, start, q_start)
+        return PathPlan(limits, traj.branch, traj.slowdown, axes, traj.path_t, traj.path_q,
+                        traj.min_measures)  # fmt: skip
 
     def rebuild(self, target: PoseTarget, start_time: float, start,
                 path: PathPlan) -> CartesianTrajectory:  # fmt: skip
@@ -585,7 +588,6 @@ class CartesianPlanner:
         traj = self._profile_of(target, start_time, _state(start), path.axes, path.limits,
                                 path.branch)  # fmt: skip
         traj.slowdown = path.slowdown
-        traj.limits, traj.axes = path.limits, path.axes
         traj.path_t, traj.path_q, traj.min_measures = path.path_t, path.path_q, path.min_measures
         return traj
 

@@ -56,7 +56,7 @@ def serve(conn) -> None:
     or ('invalid', message) (a ValueError of the arguments); ('close',) or the end of the
     pipe ends it."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    planners: dict[int, CartesianPlanner] = {}
+    current: tuple[int, CartesianPlanner] | None = None  # (token, planner): the newest
     while True:
         try:
             msg = conn.recv()
@@ -65,12 +65,14 @@ def serve(conn) -> None:
         if msg[0] == 'close':
             return
         if msg[0] == 'planner':
-            planners.clear()  # only the newest is ever named
-            planners[msg[1]] = msg[2]
+            current = (msg[1], msg[2])
             continue
         _, token, target, start_time, start, q_start = msg
         try:
-            answer = ('ok', planners[token].plan_path(target, start_time, start, q_start))
+            if current is None or current[0] != token:
+                raise RuntimeError(f'no planner {token} (the newest: '
+                                   f'{None if current is None else current[0]})')
+            answer = ('ok', current[1].plan_path(target, start_time, start, q_start))
         except PoseRejected as exc:
             answer = ('rejected', exc)
         except ValueError as exc:
