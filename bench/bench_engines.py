@@ -146,10 +146,16 @@ def plant_timing(rounds: int = 7, periods: int = 500) -> dict[str, float]:
 
     q0 = np.array([0.3, -0.8, 0.9, 0.2, 0.5, -0.3])
     model = ExplicitModel('full', 'consistent')
+    def step_by_step(plant):
+        plant._fused = None  # the period in Python calls, not one compiled call (before)
+        return plant
+
     variants = {
         'explicit (RK4, friction)': lambda: Plant(PlantConfig(params=CONSISTENT), q0=q0),
         'mujoco (RK4, friction per stage)': lambda: MujocoPlant(
             PlantConfig(params=CONSISTENT), q0=q0),
+        'mujoco (same, period step by step in Python)': lambda: step_by_step(MujocoPlant(
+            PlantConfig(params=CONSISTENT), q0=q0)),
         'mujoco (same, no contacts)': lambda: MujocoPlant(
             PlantConfig(params=CONSISTENT), q0=q0, contacts=False),
         'mujoco (same, Python callback)': lambda: MujocoPlant(
@@ -182,7 +188,7 @@ def plant_timing(rounds: int = 7, periods: int = 500) -> dict[str, float]:
     res = {k: float(np.median(v)) for k, v in samples.items()}
     print('\nplant period [us], median of', rounds, 'interleaved rounds of', periods)
     for k, v in res.items():
-        print(f'  {k:34s} {v:8.1f}')
+        print(f'  {k:44s} {v:8.1f}')
     res.update(busy_thread_timing(variants, tau, periods=min(periods, 300)))
     return res
 
@@ -207,6 +213,7 @@ def busy_thread_timing(variants: dict, tau, periods: int = 300) -> dict[str, flo
                                          'mujoco (RK4, friction per stage)')}  # fmt: skip
     bindings = variants['mujoco (RK4, friction per stage)']()
     bindings._mj_step = lambda: mujoco.mj_step(bindings.mj_model, bindings.mj_data)
+    bindings._fused = None  # so that the step goes through _mj_step
     plants["mujoco, the bindings' mj_step (GIL released)"] = bindings
     for p in plants.values():
         p.step(tau, 1e-3)

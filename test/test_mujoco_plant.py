@@ -238,6 +238,7 @@ def test_the_direct_mj_step_is_the_bindings_step():
         mujoco_direct.UNAVAILABLE  # fmt: skip
     twin = MujocoPlant(PlantConfig(params=CONSISTENT), q0=Q0, qd0=QD0)
     twin._mj_step = lambda: mujoco.mj_step(twin.mj_model, twin.mj_data)  # the bindings'
+    twin._fused = None  # step by step in Python (not plant_kernels.mujoco_period)
     limits = 0
     for t in torques(400) * 30.0:  # saturated torques, hard enough to reach a joint limit
         mj.step(t, DT)
@@ -246,3 +247,46 @@ def test_the_direct_mj_step_is_the_bindings_step():
         np.testing.assert_array_equal(mj.q, twin.q)
         np.testing.assert_array_equal(mj.qd, twin.qd)
     assert limits > 0  # a constraint (the limit) was active on the way
+
+
+@pytest.mark.parametrize(('friction', 'substeps'), [(True, 1), (True, 3), (False, 2)])
+def test_the_compiled_period_is_the_step_by_step_period(friction, substeps):
+    """plant_kernels.mujoco_period (the whole period in one compiled call: saturation, the
+    held command, the friction callback's data, the mj_step calls, the divergence check) is
+    available with the pinned MuJoCo and gives the Python sequence's state, applied torque
+    and time to the bit, contacts and limits included; also after a payload recompiles the
+    model and after another plant has set MuJoCo's global passive callback to its own."""
+    config = PlantConfig(params=CONSISTENT, friction=friction, substeps=substeps)
+    mj = MujocoPlant(config, q0=Q0, qd0=QD0)
+    assert mj._fused is not None
+    twin = MujocoPlant(PlantConfig(params=CONSISTENT, friction=friction, substeps=substeps),
+                       q0=Q0, qd0=QD0)
+    twin._fused = None
+    other = MujocoPlant(PlantConfig(params=CONSISTENT), q0=Q0, native_friction=False)
+    from puma560_control.sim import mujoco_friction
+    for k, t in enumerate(torques(300) * 30.0):
+        if k == 100:
+            mj.set_payload(1.5, 0.05, 0.002, 0.001)
+            twin.set_payload(1.5, 0.05, 0.002, 0.001)
+            twin._fused = None
+        if k == 200:
+            other.step(np.zeros(6), DT)  # its Python callback, set and removed
+            mujoco.set_mjcb_passive(other._passive)  # and one left set by someone
+        mj.step(t, DT)
+        if k == 200 and friction:  # the compiled period put the native callback back
+            assert mujoco.get_mjcb_passive() is mujoco_friction.native_passive()
+        twin.step(t, DT)
+        np.testing.assert_array_equal(mj.q, twin.q)
+        np.testing.assert_array_equal(mj.qd, twin.qd)
+        np.testing.assert_array_equal(mj.applied, twin.applied)
+        assert mj.time == twin.time
+    assert mujoco_friction._DATA[0] == 0
+    mujoco.set_mjcb_passive(None)
+    # a bad command: refused with its name, nothing changes
+    q, qd = mj.q, mj.qd
+    with pytest.raises(ValueError, match='tau_cmd'):
+        mj.step(np.array([0, 0, np.nan, 0, 0, 0]), DT)
+    with pytest.raises(ValueError, match='tau_cmd'):
+        mj.step(np.zeros(7), DT)
+    np.testing.assert_array_equal(mj.q, q)
+    np.testing.assert_array_equal(mj.qd, qd)

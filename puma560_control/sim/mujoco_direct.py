@@ -27,7 +27,7 @@ import os
 
 import mujoco
 
-__all__ = ['direct_step', 'UNAVAILABLE']
+__all__ = ['direct_step', 'addresses', 'UNAVAILABLE']
 
 UNAVAILABLE = ''  # why the direct call is not available ('' while it is, or untried)
 _lib = None
@@ -71,3 +71,15 @@ def direct_step(model: mujoco.MjModel, data: mujoco.MjData):
         return None
     step, m, d = lib.mj_step, model._address, data._address
     return lambda: step(m, d)
+
+
+def addresses() -> tuple[int, int] | None:
+    """(the address of ``mj_step``, the address of the ``mjcb_passive`` pointer) in the
+    bindings' own libmujoco, for compiled code that steps MuJoCo itself
+    (:func:`puma560_control.sim.plant_kernels.mujoco_period`); None (reason in
+    :data:`UNAVAILABLE`) where :func:`direct_step` is unavailable."""
+    lib = _library()
+    if lib is None:
+        return None
+    step = ctypes.cast(lib.mj_step, ctypes.c_void_p).value
+    return step, ctypes.addressof(ctypes.c_void_p.in_dll(lib, 'mjcb_passive'))

@@ -33,7 +33,8 @@ import ctypes
 import mujoco
 import numpy as np
 
-__all__ = ['NV', 'field_offsets', 'native_passive', 'install', 'release', 'UNAVAILABLE']
+__all__ = ['NV', 'field_offsets', 'native_passive', 'callback_address', 'coefficients',
+           'install', 'release', 'UNAVAILABLE']
 
 NV = 6  # the arm's joints (a payload body adds no degree of freedom)
 
@@ -148,6 +149,20 @@ def native_passive():
         except Exception as exc:  # any failure keeps the Python callback
             UNAVAILABLE = f'native friction callback unavailable: {exc}'
     return _native_ctypes
+
+
+def callback_address() -> int | None:
+    """The native callback's address (what MuJoCo's ``mjcb_passive`` holds while it is set),
+    or None with the reason in :data:`UNAVAILABLE`."""
+    cb = native_passive()
+    return None if cb is None else ctypes.cast(cb, ctypes.c_void_p).value
+
+
+def coefficients() -> tuple[np.ndarray, np.ndarray]:
+    """The process-wide buffers the callback reads: (v_s, tau_c, b) and the address of the
+    mjData they apply to (0: none); what :func:`install` and :func:`release` write, for
+    compiled code that does the same (:func:`puma560_control.sim.plant_kernels.mujoco_period`)."""
+    return _COEFFS, _DATA
 
 
 def install(data_address: int, coulomb, viscous, velocity_scale: float) -> bool:

@@ -44,7 +44,8 @@ import mujoco
 import numpy as np
 
 from puma560_control.sim import mujoco_friction
-from puma560_control.sim.mujoco_direct import direct_step
+from puma560_control.sim import plant_kernels as pk
+from puma560_control.sim.mujoco_direct import addresses, direct_step
 from puma560_control.sim.plant import Actuated, PlantConfig, _vec6
 from puma560_control.sim.plant_kernels import all_finite
 from puma560_dynamics.friction import friction_torque
@@ -121,6 +122,15 @@ class MujocoPlant(Actuated):
         self._mj_step = direct_step(self.mj_model, data) or \
             functools.partial(mujoco.mj_step, self.mj_model, data)  # fmt: skip
         self._timestep = None  # the model's opt.timestep is set at the first step
+        # The whole period in one compiled call (plant_kernels.mujoco_period: the same steps
+        # in the same order as below) where MuJoCo's own mj_step and, for friction, the
+        # native callback are reachable from compiled code; else None.
+        found, cb = addresses(), mujoco_friction.callback_address()
+        self._fused = None
+        if found is not None:
+            coeffs, slot = mujoco_friction.coefficients()
+            self._fused = (coeffs, slot, found[1], cb or 0, found[0], self.mj_model._address,
+                           data._address)
 
     # -- state, kept in MuJoCo's data ----------------------------------------------------
     @property
@@ -155,13 +165,18 @@ class MujocoPlant(Actuated):
         steps. Friction: with ``friction_per_stage`` (the default) MuJoCo's passive-force
         callback adds it at every stage of every step, exactly as the explicit plant's RK4
         does; otherwise it is a joint force held over each MuJoCo step."""
-        tau = self.command(tau_cmd)
         if not (dt > 0 and math.isfinite(dt)):
             raise ValueError(f'dt must be > 0, got {dt}')
         m, c = self.mj_model, self.config
         h = dt / c.substeps
         if h != self._timestep:
             m.opt.timestep = self._timestep = h
+        fused = self._fused
+        if fused is not None and (not c.friction or (self.friction_per_stage
+                                                     and self.native_friction)):
+            self._fused_step(tau_cmd, dt, fused)
+            return
+        tau = self.command(tau_cmd)
         self._qfrc_applied[:] = tau
         if c.friction and self.friction_per_stage:
             if self.native_friction:
@@ -187,6 +202,33 @@ class MujocoPlant(Actuated):
         if not all_finite(self._qpos, self._qvel):
             raise ValueError(f'the MuJoCo plant diverged at t = {self.time:.6f} s')
         self.applied = tau
+        self.time += dt
+
+    def _fused_step(self, tau_cmd, dt: float, fused) -> None:
+        """:meth:`step`'s sequence in one compiled call (plant_kernels.mujoco_period)."""
+        c = self.config
+        a = np.asarray(tau_cmd, dtype=float)
+        if a.shape != (6,):
+            _vec6(a, 'tau_cmd', nonneg=False)  # raises with the reason
+        coeffs, slot, callback_slot, callback, step, model, data = fused
+        applied = np.empty(6)
+        for _ in range(2):
+            done = pk.mujoco_period(a, c.max_torque, applied, self._qfrc_applied, c.friction,
+                                    c.coulomb, c.viscous, c.stiction_velocity, coeffs, slot,
+                                    callback_slot, callback, step, model, data, c.substeps,
+                                    self._qpos, self._qvel)  # fmt: skip
+            if done != pk.PERIOD_NO_CALLBACK:
+                break
+            # another plant's step (or anyone) set MuJoCo's callback: set ours, once
+            mujoco_friction.install(self._address, c.coulomb, c.viscous, c.stiction_velocity)
+            mujoco_friction.release()
+        if done == pk.PERIOD_BAD_COMMAND:
+            _vec6(a, 'tau_cmd', nonneg=False)  # raises with the reason
+        if done == pk.PERIOD_DIVERGED:
+            raise ValueError(f'the MuJoCo plant diverged at t = {self.time:.6f} s')
+        if done != pk.PERIOD_DONE:
+            raise RuntimeError(f'MuJoCo plant: the compiled period answered {done}')
+        self.applied = applied
         self.time += dt
 
     def _passive(self, m, d) -> None:
