@@ -20,8 +20,14 @@ that, until the end:
   announced load the arm does not carry is a wrong model: the first 30-minute run did only
   the announcement, and every goal it did not reach came under such a payload);
 - kills dynamics_node (SIGKILL, as a crash) and starts it again every ``--restart-every``
-  minutes (0: never): the servo evaluates locally meanwhile and takes the new node's terms
-  (the viewer and recorder are not attached: follow-up);
+  minutes (0: never): the servo evaluates locally meanwhile and takes the new node's terms;
+- ``--attach`` (default ``recorder viewer browser``): the recorder (``record``, the
+  demo's topics into an MCAP file beside the report), the live viewer (``viewer``) and a
+  headless Chromium showing the viewer's page (bench_viewer.py's browser: Debian's
+  chromium, software WebGL; left out with a note when it is not installed), for the whole
+  run, their RSS sampled with the rest; ``--attach`` with nothing: none of them;
+- pins the container alone on the last CPU and everything else on the others, as
+  ``make demo`` does (``--no-pin``: not pinned);
 - samples every ``--rss-every`` s (default 10) the RSS (VmRSS of /proc/<pid>/status) of
   each process (the servo's planning process too, the container's child), and collects
   /diagnostics (loop rate, missed periods) and /rosout
@@ -41,7 +47,9 @@ each loop, the RSS of every process over time and its growth (least-squares slop
 from the second minute on: start-up allocations excluded), every goal sent and whether it
 was reached or rejected (with the servo's reason from /rosout), and every warning by kind.
 The issue's goals: 0 crashes, every valid goal reached, RSS growth <= 1 MB/h per process,
-rate within 0.5 % of a 1-min run. Kill anything left with the process group on every path.
+rate within 0.5 % of a 1-min run (``--against SOAK.json``: the report of a 1-minute run of
+the same settings; the ratio of the two servo rates, each the mean over its minutes, is
+printed). Kill anything left with the process group on every path.
 """
 
 from __future__ import annotations
@@ -66,6 +74,8 @@ from benchutil import BIN, CONFIG, OUT, isolate_ros, machine_line  # noqa: E402
 # stretched to the limits (joint 6 crossing 425 deg at 4 rad/s takes ~2 s more); 1-minute
 # smoke runs with 4 s counted 6 of 32 goals, all plausibly stretched, as not reached
 WAIT_S = 8.0
+ATTACHABLE = ('recorder', 'viewer', 'browser')
+CHROMIUM, CHROMEDRIVER = '/usr/bin/chromium', '/usr/bin/chromedriver'
 
 
 def rss_kb(pid: int) -> int | None:
@@ -149,6 +159,11 @@ def main(argv=None) -> int:
                     help='[s] the next goal S s after the last, reached or not (0: once reached)')
     ap.add_argument('--send-goal', action='store_true',
                     help='joint goals by the send_goal console script, one process each')
+    ap.add_argument('--attach', nargs='*', choices=ATTACHABLE, default=list(ATTACHABLE),
+                    help='processes attached for the whole run (default: all three)')
+    ap.add_argument('--no-pin', action='store_true', help="don't pin (the demo pins)")
+    ap.add_argument('--against', type=Path, default=None, metavar='SOAK.json',
+                    help="a 1-minute run's report: print the ratio of the servo rates")
     args = ap.parse_args(argv)
     if not args.rss_every > 0:
         ap.error(f'--rss-every must be > 0, got {args.rss_every}')
@@ -208,10 +223,36 @@ def main(argv=None) -> int:
     lo, hi = np.deg2rad(T.POSITION_MIN_DEG), np.deg2rad(T.POSITION_MAX_DEG)
     mid, half = (lo + hi) / 2, (hi - lo) / 2 * 0.8
 
+    from puma560_control.tools.demo.processes import cpu_plan
+
+    machine = machine_line()  # before this process is pinned (it counts the usable CPUs)
+    plan = cpu_plan(not args.no_pin)
+    pin = {k: () if v is None else ('taskset', '-c', ','.join(map(str, v)))
+           for k, v in plan.items()}  # fmt: skip
+    if pin['rest']:
+        os.sched_setaffinity(0, plan['rest'])  # this client with the rest
+    attach = list(dict.fromkeys(args.attach))
+    if 'browser' in attach and 'viewer' not in attach:
+        ap.error('--attach browser needs the viewer')
+    if 'browser' in attach and not (os.access(CHROMIUM, os.X_OK)
+                                    and os.access(CHROMEDRIVER, os.X_OK)):  # fmt: skip
+        print(f'bench_soak: no {CHROMIUM} / {CHROMEDRIVER}: the browser is not attached')
+        attach.remove('browser')
+    port = free_port() if 'viewer' in attach else None
+    recording = args.out.with_suffix('.mcap')
+    commands = {
+        'container': [str(BIN / 'container'), 'arm_sim', 'servo_node', *ros],
+        'dynamics_node': [str(BIN / 'dynamics_node'), *ros],
+        'recorder': [str(BIN / 'record'), '--out', str(recording), *ros],
+        'viewer': [str(BIN / 'viewer'), '--port', str(port), *ros],
+        'browser': [sys.executable, str(Path(__file__).with_name('bench_viewer.py')),
+                    'browser', f'http://127.0.0.1:{port}'],
+    }  # fmt: skip
+
     def start(name: str) -> None:
-        cmd = {'container': [str(BIN / 'container'), 'arm_sim', 'servo_node', *ros],
-               'dynamics_node': [str(BIN / 'dynamics_node'), *ros]}[name]  # fmt: skip
-        procs[name] = loopmon.start(name, cmd, env, logs / f'{name}_{restarts}.log')
+        prefix = pin['loop'] if name == 'container' else pin['rest']
+        procs[name] = loopmon.start(name, commands[name], env, logs / f'{name}_{restarts}.log',
+                                    prefix=prefix)  # fmt: skip
 
     rclpy.init()
     node = Node('soak_client')
@@ -288,8 +329,12 @@ def main(argv=None) -> int:
 
     killed: set[str] = set()
     try:
+        if recording.exists():
+            recording.unlink()
         start('container')
         start('dynamics_node')
+        for name in attach:
+            start(name)
         deadline = time.monotonic() + 90.0
         while (q_now[0] is None or goal_pub.get_subscription_count() == 0) \
                 and time.monotonic() < deadline:  # fmt: skip
@@ -375,12 +420,14 @@ def main(argv=None) -> int:
              for name, mins in per_minute.items()}  # fmt: skip
     verdicts = Counter(g['verdict'] if not g['verdict'].startswith('rejected') else 'rejected'
                        for g in goals)  # fmt: skip
-    report = {'machine': machine_line(), 'minutes': args.minutes, 'restarts': restarts,
+    report = {'machine': machine, 'load_at_end': os.getloadavg(), 'minutes': args.minutes,
+              'restarts': restarts,
               'crashes': crashes, 'exit_codes': rcs, 'goals': goals,
               'goal_verdicts': dict(verdicts), 'warnings': dict(warnings),
               'rss_kb': dict(rss),
               'rss_growth_kb_per_h': {k: slope_kb_per_h(v) for k, v in rss.items()},
-              'loops_per_minute': loops}  # fmt: skip
+              'loops_per_minute': loops, 'attached': attach, 'pinned': bool(plan['loop']),
+              'servo_rate_hz': mean_rate(loops.get('servo_node', []))}  # fmt: skip
     if args.tracemalloc is not None:
         report['heap_growth'] = heap_growth(args.tracemalloc, pids, t0_wall + 60.0)
     args.out.parent.mkdir(parents=True, exist_ok=True)
@@ -388,6 +435,9 @@ def main(argv=None) -> int:
     print(report['machine'])
     print(f'{args.minutes:g} min, dynamics_node restarted {restarts} x, crashes {crashes}')
     print(f'goals: {len(goals)} {dict(verdicts)}')
+    print(f'attached: {", ".join(attach) or "nothing"}; '
+          + (f'container on CPU {plan["loop"]}, the rest on {plan["rest"]}' if plan['loop']
+             else 'not pinned'))  # fmt: skip
     for name, v in loops.items():
         print(f'{name}: ' + ', '.join(f'{x["rate_hz"]:.1f} Hz/{x["missed"]}' for x in v))
     for name, s in report['rss_growth_kb_per_h'].items():
@@ -399,8 +449,30 @@ def main(argv=None) -> int:
     for name, lines in report.get('heap_growth', {}).items():
         print(f'Python heap of {name} (tracemalloc):')
         print('\n'.join('  ' + line for line in lines))
+    if args.against is not None:
+        base = json.loads(args.against.read_text()).get('servo_rate_hz')
+        rate = report['servo_rate_hz']
+        print(f'servo rate: {rate:.2f} Hz over {args.minutes:g} min against {base:.2f} Hz in '
+              f'{args.against}: ratio {rate / base:.4f} (goal: within 0.5 %)')
     print(f'wrote {args.out}')
     return 0 if not crashes else 1
+
+
+def free_port() -> int:
+    """A TCP port free on loopback now (for the viewer's page)."""
+    import socket
+
+    with socket.socket() as sock:
+        sock.bind(('127.0.0.1', 0))
+        return sock.getsockname()[1]
+
+
+def mean_rate(minutes: list[dict]) -> float:
+    """The servo's rate over a run [Hz]: the mean of its minutes' rates, the last (partial)
+    minute left out when there are more."""
+    rates = [m['rate_hz'] for m in minutes]
+    rates = rates[:-1] if len(rates) > 1 else rates
+    return float(sum(rates) / len(rates)) if rates else float('nan')
 
 
 if __name__ == '__main__':
