@@ -88,6 +88,10 @@ def main(argv=None) -> int:
     ap.add_argument('--repeats', type=int, default=3, help='runs per configuration (3)')
     ap.add_argument('--mujoco', action='store_true',
                     help='also each layout with arm_sim on the MuJoCo plant, interleaved')
+    ap.add_argument('--pin', action='store_true',
+                    help="every configuration pinned as make demo pins: the loop's nodes "
+                         '(arm_sim, servo_node) on the last CPU, dynamics_node on the others '
+                         '(their cpu_affinity parameters)')
     args = ap.parse_args(argv)
     duration = args.duration or (5.0 if args.quick else loopmon.MOTION_S)
     names = list(loopmon.LAYOUTS)
@@ -125,7 +129,18 @@ def main(argv=None) -> int:
     report['lockstep_rms_rad'] = lock
     print(f'  lockstep, same motion: tracking RMS {lock * 1e3:.4f} mrad', flush=True)
 
+    cpus = sorted(os.sched_getaffinity(0))
+    pins = ({'arm_sim': {'cpu_affinity': cpus[-1:]}, 'servo_node': {'cpu_affinity': cpus[-1:]},
+             'dynamics_node': {'cpu_affinity': cpus[:-1]}} if args.pin and len(cpus) > 1
+            else {})  # fmt: skip
+    if args.pin:
+        print('  pinned: ' + (f'arm_sim and servo_node on CPU {cpus[-1]}, dynamics_node on '
+                              f'{cpus[:-1]}' if pins else 'no (one CPU)'), flush=True)
+
     def measure(layout, rate, tag, extra=None):
+        if pins:
+            extra = {n: {**pins.get(n, {}), **(extra or {}).get(n, {})}
+                     for n in {*pins, *(extra or {})}}  # fmt: skip
         m = loopmon.run_layout(layout, rate, duration, env=env, config=CONFIG, bin_dir=BIN,
                                logs=logs, tag=tag, extra_params=extra)  # fmt: skip
         m['floor_pct'] = floor_cpu(layout)

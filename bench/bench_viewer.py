@@ -17,6 +17,11 @@ rclpy timer alone on the loop's CPU (loopmon.floor 'timer').
 
     .venv/bin/python bench/bench_viewer.py [--rounds 3] [--duration 8] [--no-pin] [--no-browser]
 
+The page's time to the arm (the issue's "page shows the arm after it opens"), by the page's
+own clock from the navigation's start to the status line saying the arm is built: before the
+rounds, with no loop running, the viewer's page (replaying a recording) alternated with its
+floor, an empty viser page with only that status line; and live, in each run with the browser.
+
 One run's numbers on a shared machine: nothing passes or fails on time. Prints the medians
 of each side and their ratio; writes ``bench/out/viewer.json``. ``bench_viewer.py browser
 URL`` is the browser process it starts (it prints READY once the page shows the arm, and
@@ -28,6 +33,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import signal
 import socket
 import statistics
@@ -44,35 +50,149 @@ CHROMIUM, CHROMEDRIVER = '/usr/bin/chromium', '/usr/bin/chromedriver'
 PAGE_TIMEOUT_S = 300.0
 
 
-def browser_main(url: str) -> int:
-    """Open ``url`` in headless Chromium, print READY when the arm is shown, stay."""
+# Installed before the page's own scripts (CDP Page.addScriptToEvaluateOnNewDocument): the
+# page's clock (performance.now(), ms from the navigation's start) when the viewer's status line
+# first says the arm is built ("arm from ...") and when the 3D canvas first exists. The page's own
+# timestamps, not a poll from outside (a 0.5 s poll added up to half a second to each reading).
+_PAGE_MARKS = """
+window.__puma560 = {};
+const mark = (k) => { if (!(k in window.__puma560)) window.__puma560[k] = performance.now(); };
+const watch = new MutationObserver(() => {
+  const s = document.getElementById('puma560-status');
+  if (s && s.textContent.includes('arm from')) mark('arm');
+  if (document.querySelector('canvas')) mark('canvas');
+});
+const begin = () => watch.observe(document.documentElement,
+                                  {childList: true, subtree: true, characterData: true});
+if (document.documentElement) begin(); else document.addEventListener('readystatechange', begin);
+"""
+
+
+def _chromium():
     from selenium import webdriver
     from selenium.webdriver.chrome.service import Service
 
-    stop = []
-    signal.signal(signal.SIGINT, lambda *a: stop.append(1))
-    signal.signal(signal.SIGTERM, lambda *a: stop.append(1))
     opts = webdriver.ChromeOptions()
     opts.binary_location = CHROMIUM
     for a in ('--headless=new', '--use-angle=swiftshader', '--enable-unsafe-swiftshader',
               '--no-sandbox', '--disable-dev-shm-usage', '--window-size=1000,640'):
         opts.add_argument(a)
     d = webdriver.Chrome(options=opts, service=Service(CHROMEDRIVER))
+    d.set_page_load_timeout(PAGE_TIMEOUT_S)
+    d.execute_cdp_cmd('Page.addScriptToEvaluateOnNewDocument', {'source': _PAGE_MARKS})
+    return d
+
+
+def page_seconds(d, url: str, stop=()) -> dict[str, float]:
+    """Open ``url`` in the browser ``d`` and wait until the status line says the arm is built:
+    {'arm': s, 'canvas': s} by the page's clock from the navigation's start."""
+    t0 = time.monotonic()
+    d.get(url)
+    while not stop and time.monotonic() - t0 < PAGE_TIMEOUT_S:
+        marks = d.execute_script('return window.__puma560') or {}
+        if 'arm' in marks:
+            return {k: v / 1e3 for k, v in marks.items()}
+        time.sleep(0.05)
+    raise RuntimeError(f'{url}: the arm was not shown within {PAGE_TIMEOUT_S:g} s')
+
+
+def browser_main(url: str) -> int:
+    """Open ``url`` in headless Chromium, print READY (with the page's time to the arm) when
+    the arm is shown, stay."""
+    stop = []
+    signal.signal(signal.SIGINT, lambda *a: stop.append(1))
+    signal.signal(signal.SIGTERM, lambda *a: stop.append(1))
+    d = _chromium()
     try:
-        d.set_page_load_timeout(PAGE_TIMEOUT_S)
-        t0 = time.monotonic()
-        d.get(url)
-        while not stop and time.monotonic() - t0 < PAGE_TIMEOUT_S:
-            els = d.find_elements('id', 'puma560-status')
-            if els and 'arm from' in els[0].text:
-                print(f'READY after {time.monotonic() - t0:.1f} s', flush=True)
-                break
-            time.sleep(0.5)
+        marks = page_seconds(d, url, stop)
+        print(f'READY page {marks["arm"]:.3f} s canvas {marks.get("canvas", float("nan")):.3f} s',
+              flush=True)  # fmt: skip
         while not stop:
             time.sleep(0.2)
     finally:
         d.quit()
     return 0
+
+
+_EMPTY_VISER = """
+import sys, time, viser
+s = viser.ViserServer(host='127.0.0.1', port=int(sys.argv[1]), verbose=False)
+s.gui.add_html('<div id="puma560-status">arm from nothing</div>')
+print('serving', flush=True)
+while True:
+    time.sleep(1)
+"""
+
+
+def page_floor(rounds: int, prefix=()) -> dict[str, list[float]]:
+    """The page's time to the arm with no loop running, against its floor: an empty viser page
+    (one status line, no scene) and the viewer replaying a recording (the same page as live,
+    without a ROS graph), alternated ``rounds`` times, one fresh browser each; seconds by the
+    page's clock (:func:`page_seconds`)."""
+    import subprocess
+    import tempfile
+
+    rec = Path(tempfile.mkdtemp(prefix='viewer_floor_')) / 'rec.mcap'
+    _replay_recording(rec)
+    out = {'empty viser page': [], 'viewer page (replay)': []}
+    for _ in range(rounds):
+        for name in out:
+            port = _free_port()
+            cmd = ([sys.executable, '-c', _EMPTY_VISER, str(port)] if name.startswith('empty')
+                   else [sys.executable, '-m', 'puma560_control.viewer', '--play', str(rec),
+                         '--port', str(port)])  # fmt: skip
+            p = subprocess.Popen([*prefix, *cmd], stdout=subprocess.DEVNULL,
+                                 stderr=subprocess.DEVNULL, start_new_session=True)
+            try:
+                _wait_port(port, p)
+                d = _chromium()
+                try:
+                    out[name].append(page_seconds(d, f'http://127.0.0.1:{port}')['arm'])
+                finally:
+                    d.quit()
+            finally:
+                os.killpg(p.pid, signal.SIGKILL)
+                p.wait()
+    return out
+
+
+def _wait_port(port: int, proc, timeout: float = 120.0) -> None:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if proc.poll() is not None:
+            raise RuntimeError(f'the page server ended ({proc.returncode}) before serving')
+        with socket.socket() as s:
+            if s.connect_ex(('127.0.0.1', port)) == 0:
+                return
+        time.sleep(0.1)
+    raise RuntimeError(f'nothing serves on port {port} after {timeout:g} s')
+
+
+def _replay_recording(path: Path) -> None:
+    """A 2 s recording the viewer can replay: robot_description and joint states (mcap)."""
+    from mcap_ros2.writer import Writer
+
+    from puma560_control.wire.contract import JOINT_NAMES
+    from puma560_control.wire.ros2msg import message_definition
+
+    urdf = (Path(__file__).resolve().parents[1] / 'config' / 'puma560.urdf').read_text()
+    names = list(JOINT_NAMES)
+    with open(path, 'wb') as f:
+        w = Writer(f)
+        desc = w.register_msgdef('std_msgs/msg/String', message_definition('std_msgs/msg/String'))
+        js = w.register_msgdef('sensor_msgs/msg/JointState',
+                               message_definition('sensor_msgs/msg/JointState'))
+        t0 = 1_700_000_000_000_000_000
+        w.write_message('/robot_description', desc, {'data': urdf}, log_time=t0,
+                        publish_time=t0)  # fmt: skip
+        for k in range(100):
+            ns = t0 + k * 20_000_000
+            w.write_message('/joint_states/decimated', js, {
+                'header': {'stamp': {'sec': ns // 10**9, 'nanosec': ns % 10**9},
+                           'frame_id': ''},
+                'name': names, 'position': [0.01 * k] * 6, 'velocity': [0.0] * 6,
+                'effort': [0.0] * 6}, log_time=ns, publish_time=ns)  # fmt: skip
+        w.finish()
 
 
 def _free_port() -> int:
@@ -127,6 +247,12 @@ def main(argv=None) -> int:
     print(f'  floor: an empty 1 kHz timer alone on the loop CPU: {floor["missed"]} missed, '
           f'period p99 {floor["dev_p99_pct"]:.0f} % off 1 ms, {floor["cpu_pct"]:.0f} % CPU, '
           f'machine busy {floor["machine_busy_pct"]:.0f} %', flush=True)  # fmt: skip
+    pages = {}
+    if not args.no_browser:  # the page's time, no loop running, against an empty viser page
+        pages = page_floor(args.rounds, prefix=pins['rest'])
+        print('  page shows the arm, no loop running (s, by the page clock): ' + '; '.join(
+            f'{k} {", ".join(f"{x:.2f}" for x in v)}' for k, v in pages.items()), flush=True)
+    live_pages = []
     for k in range(args.rounds):
         for on in (False, True):
             tag = f'viewer_{k}_{"on" if on else "off"}'
@@ -156,6 +282,10 @@ def main(argv=None) -> int:
                                    prefix_for=prefix_for)  # fmt: skip
             m['viewer'] = on
             runs.append(m)
+            if on and not args.no_browser:
+                found = re.search(r'READY page ([0-9.]+) s', log.read_text(errors='replace'))
+                if found:
+                    live_pages.append(float(found.group(1)))
             cpu = m['cpu_pct'].get('viewer') or 0.0
             print(f'  [viewer {"on " if on else "off"}] servo {m["servo_rate_hz"]:.1f} Hz, '
                   f'missed {m["servo_missed"]:.0f}, loop CPU {m["cpu_loop_pct"]:.0f} %'
@@ -188,11 +318,17 @@ def main(argv=None) -> int:
           f'{med["on"]["servo_rate_hz"]:.1f} Hz with {what}: ratio '
           f'{ratio:.4f} ({100 * (ratio - 1):+.2f} %; goal within 0.5 %); viewer CPU '
           f'{viewer_cpu:.1f} % of a core (goal <= 10 %)')  # fmt: skip
+    if pages:
+        pages['viewer page (live, loop running)'] = live_pages
+        print('page shows the arm after it opens (s from the navigation start, medians; goal '
+              '<= 2 s): ' + '; '.join(f'{k} {statistics.median(v):.2f} (runs '
+                                       f'{", ".join(f"{x:.2f}" for x in v)})'
+                                       for k, v in pages.items() if v))  # fmt: skip
     print(f'\n{time.perf_counter() - t0:.0f} s. {machine_line()} (at the end)')
     OUT.mkdir(parents=True, exist_ok=True)
     (OUT / 'viewer.json').write_text(json.dumps({
-        'runs': runs, 'floor': floor, 'medians': med, 'ratio': ratio, 'viewer_cpu_pct':
-        viewer_cpu, 'pinned': bool(pins['loop']),
+        'runs': runs, 'floor': floor, 'pages_s': pages, 'medians': med, 'ratio': ratio,
+        'viewer_cpu_pct': viewer_cpu, 'pinned': bool(pins['loop']),
         'browser': not args.no_browser, 'markdown': fmt_markdown(headers, rows)},
         indent=1, default=float))  # fmt: skip
     print(f'Wrote {OUT / "viewer.json"}')
