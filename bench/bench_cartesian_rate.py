@@ -4,6 +4,7 @@ targets, per process layout, in real time, measured as a user would: one outside
 of ``effort_commands``.
 
     .venv/bin/python bench/bench_cartesian_rate.py [--quick] [--layouts N ...] [--repeats 3]
+        [--pin]
 
 Each run is one layout of :data:`loopmon.LAYOUTS` with the shipped config/puma560.yaml and
 the monitor's motion (:data:`loopmon.MOTION`: from the zero pose to the standard target in
@@ -12,7 +13,8 @@ every ``effort_commands`` message. In ``cartesian`` mode the observer streams ta
 ``--start-s`` after the goal (the arm is then at the standard target, away from the
 singular zero pose), one every ``--target-period-s`` (0.1 s), alternately 2 cm down and
 back up along z0 at the standard target's orientation: each replaces the active one, so
-the servo plans (off its loop, ``planning: thread``) and swaps in a new path every 0.1 s.
+the servo plans (off its loop: ``planning: auto``, a planning process in real time) and swaps
+in a new path every 0.1 s.
 In ``joint`` mode it records the same schedule without sending: the windows without a
 target. Modes and layouts are interleaved round by round (each sees the same noise);
 figures are medians over ``--repeats`` runs.
@@ -163,6 +165,9 @@ def main(argv=None) -> int:
     ap.add_argument('--layouts', type=int, nargs='+', help='indices into loopmon.LAYOUTS')
     ap.add_argument('--repeats', type=int, default=3, help='runs per configuration (3)')
     ap.add_argument('--duration', type=float, help='window per run [s] (10)')
+    ap.add_argument('--pin', action='store_true',
+                    help="pinned as make demo pins: the loop's nodes on the last CPU, "
+                         'dynamics_node and the observer on the others')
     args = ap.parse_args(argv)
     domain = isolate_ros(localhost=True)
     import loopmon
@@ -187,6 +192,11 @@ def main(argv=None) -> int:
     floor = loopmon.floor('timer', env, 1000.0)
     print(f'  floor timer: period dev p99 {floor["dev_p99_pct"]:.0f} %, missed '
           f'{floor["missed"]} of {floor["periods"]}', flush=True)  # fmt: skip
+    pins, rest = loopmon.pinned_params() if args.pin else ({}, ())
+    if args.pin:
+        print('  pinned: ' + (', '.join(f'{n} on CPU {v["cpu_affinity"]}' for n, v in
+                                        pins.items()) + ', the observer with dynamics_node'
+                              if pins else 'no (one CPU)'), flush=True)  # fmt: skip
     runs: dict[tuple[str, str], list[dict]] = {}
     for r in range(repeats):
         for layout in layouts:
@@ -198,7 +208,8 @@ def main(argv=None) -> int:
                 ends = {}
                 m = loopmon.run_layout(
                     layout, 1000.0, duration, env=env, config=CONFIG, bin_dir=BIN,
-                    logs=logs, tag=tag, extra_processes=obs,
+                    logs=logs, tag=tag, extra_processes=obs, extra_params=pins or None,
+                    prefix_for=lambda name: rest if name == 'observer' else (),
                     on_window=lambda phase, ends=ends: ends.setdefault(phase, time.monotonic()))
                 o = analyse_observer(json.loads(obs_out.read_text()), ends['end'])
                 o.update(servo_rate_hz=m['servo_rate_hz'], servo_missed=m['servo_missed'],
@@ -224,7 +235,7 @@ def main(argv=None) -> int:
               f'{med["joint"]["gap_max_ms"]:.2f} / {med["cartesian"]["gap_max_ms"]:.2f} | '
               f'{1.0 + floor["dev_p99_pct"] / 100.0:.2f}')  # fmt: skip
     report = {'machine': info, 'duration_s': duration, 'repeats': repeats, 'floor': floor,
-              'layouts': table}
+              'pinned': bool(pins), 'layouts': table}
     OUT.mkdir(parents=True, exist_ok=True)
     (OUT / f'{stem}.json').write_text(json.dumps(report, indent=1))
     return 0

@@ -129,18 +129,14 @@ def main(argv=None) -> int:
     report['lockstep_rms_rad'] = lock
     print(f'  lockstep, same motion: tracking RMS {lock * 1e3:.4f} mrad', flush=True)
 
-    cpus = sorted(os.sched_getaffinity(0))
-    pins = ({'arm_sim': {'cpu_affinity': cpus[-1:]}, 'servo_node': {'cpu_affinity': cpus[-1:]},
-             'dynamics_node': {'cpu_affinity': cpus[:-1]}} if args.pin and len(cpus) > 1
-            else {})  # fmt: skip
     if args.pin:
-        print('  pinned: ' + (f'arm_sim and servo_node on CPU {cpus[-1]}, dynamics_node on '
-                              f'{cpus[:-1]}' if pins else 'no (one CPU)'), flush=True)
+        pins = loopmon.pinned_params()[0]
+        print('  pinned: ' + (', '.join(f'{n} on CPU {v["cpu_affinity"]}' for n, v in
+                                        pins.items()) or 'no (one CPU)'), flush=True)
 
     def measure(layout, rate, tag, extra=None):
-        if pins:
-            extra = {n: {**pins.get(n, {}), **(extra or {}).get(n, {})}
-                     for n in {*pins, *(extra or {})}}  # fmt: skip
+        if args.pin:
+            extra = loopmon.pinned_params(extra)[0]
         m = loopmon.run_layout(layout, rate, duration, env=env, config=CONFIG, bin_dir=BIN,
                                logs=logs, tag=tag, extra_params=extra)  # fmt: skip
         m['floor_pct'] = floor_cpu(layout)

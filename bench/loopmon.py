@@ -318,6 +318,21 @@ class Proc:
         return None if c0 is None or c1 is None or w1 <= w0 else 100 * (c1 - c0) / (w1 - w0)
 
 
+def pinned_params(extra: dict | None = None) -> tuple[dict, tuple]:
+    """As ``make demo`` pins (with at least two usable CPUs, else nothing): the loop's nodes
+    (arm_sim, servo_node: their loop threads, through ``cpu_affinity``) on the last usable CPU,
+    dynamics_node on the others; merged over ``extra`` (node -> parameters). Returns (the
+    merged extra parameters, the command prefix that puts another process on the others)."""
+    cpus = sorted(os.sched_getaffinity(0))
+    extra = {n: dict(v) for n, v in (extra or {}).items()}
+    if len(cpus) < 2:
+        return extra, ()
+    loop, rest = cpus[-1:], cpus[:-1]
+    for node, where in (('arm_sim', loop), ('servo_node', loop), ('dynamics_node', rest)):
+        extra.setdefault(node, {}).setdefault('cpu_affinity', where)
+    return extra, ('taskset', '-c', ','.join(map(str, rest)))
+
+
 def start(name: str, cmd: list[str], env: dict, log: Path, prefix=(), stdout_pipe=False) -> Proc:
     """Start ``cmd`` (optionally after ``prefix``, e.g. ``ip netns exec ns``) in its own
     session, with its stderr (and stdout unless piped) in ``log``."""
