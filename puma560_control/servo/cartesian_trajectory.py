@@ -314,7 +314,9 @@ class CartesianTrajectory:
     start_time); branch (the IK branch of the joint path); slowdown (the time-scaling
     factor c >= 1 applied for the joint rates); path_t (M,) [s], path_q (M, 6) [rad] the
     checked joint path (IK every check_dt); min_measures (3,) the smallest singularity
-    measures on it.
+    measures on it; origin: None, or (worker serial, planner token, id) when a planning
+    process planned it and keeps an identical copy (:mod:`~.plan_worker`: a target planned
+    from it gets its start state computed there).
     """
 
     def __init__(self, start_time: float, start: CartesianState, target: PoseTarget,
@@ -333,6 +335,7 @@ class CartesianTrajectory:
         self.path_t = np.zeros(0)
         self.path_q = np.zeros((0, 6))
         self.min_measures = np.full(3, np.inf)
+        self.origin: tuple[int, int, int] | None = None
 
     @classmethod
     def hold(cls, position, orientation, t: float = 0.0) -> CartesianTrajectory:
@@ -573,9 +576,15 @@ class CartesianPlanner:
     def plan_path(self, target: PoseTarget, start_time: float, start, q_start) -> PathPlan:
         """:meth:`plan`, answered as a :class:`PathPlan` (plain values: what a planning
         process sends back); :meth:`rebuild` makes the trajectory of it."""
+        return self.plan_with_path(target, start_time, start, q_start)[1]
+
+    def plan_with_path(self, target: PoseTarget, start_time: float, start, q_start
+                       ) -> tuple[CartesianTrajectory, PathPlan]:  # fmt: skip
+        """(:meth:`plan`, :meth:`plan_path`) of one planning: the planning process keeps
+        the trajectory (a later target may start from it) and sends the PathPlan back."""
         traj, limits, axes = self._plan(target, start_time, start, q_start)
-        return PathPlan(limits, traj.branch, traj.slowdown, axes, traj.path_t, traj.path_q,
-                        traj.min_measures)  # fmt: skip
+        return traj, PathPlan(limits, traj.branch, traj.slowdown, axes, traj.path_t,
+                              traj.path_q, traj.min_measures)  # fmt: skip
 
     def rebuild(self, target: PoseTarget, start_time: float, start,
                 path: PathPlan) -> CartesianTrajectory:  # fmt: skip

@@ -44,7 +44,7 @@ from puma560_control.servo.trajectory import (
 from puma560_dynamics.operational import SingularityThresholds
 from puma560_dynamics.tool_kinematics import ToolKinematics
 
-__all__ = ['ActiveReference', 'points_of', 'NO_THRESHOLDS']
+__all__ = ['ActiveReference', 'points_of', 'reference_start', 'target_start', 'NO_THRESHOLDS']
 
 NO_THRESHOLDS = SingularityThresholds(0.0, 0.0, 0.0)  # a checked path's IK: no refusal
 # [s] of state time: targets taken closer than this to the last one logged (a stream) get no
@@ -75,6 +75,31 @@ class _Points(Sequence):
 def points_of(msg_points) -> Sequence:
     """trajectory_msgs/JointTrajectoryPoint[] as the plain points validate_goal takes."""
     return _Points(msg_points)
+
+
+def reference_start(kin: ToolKinematics, traj: Trajectory | CartesianTrajectory, t: float,
+                    q: np.ndarray):  # fmt: skip
+    """(CartesianState, q (6,) [rad]) of the reference ``traj`` at t [s]: a Cartesian
+    reference's sample and its joint angles by IK on its branch, nearest the measured ``q``
+    (PoseRejected where J is singular or the sample is out of reach); a joint reference's
+    sample and its FK. One function for the servo and its planning process
+    (:mod:`~.plan_worker`), so that both compute the same start to the bit."""
+    if isinstance(traj, CartesianTrajectory):
+        s = traj.sample(t)
+        return s, cartesian_to_joint(kin, s, q, traj.branch, thresholds=NO_THRESHOLDS)[0]
+    qr, qdr, qddr = traj.sample(t)
+    return joint_to_cartesian(kin, qr, qdr, qddr), qr
+
+
+def target_start(kin: ToolKinematics, traj: Trajectory | CartesianTrajectory, t: float,
+                 q: np.ndarray):  # fmt: skip
+    """:func:`reference_start`, its PoseRejected given the reason 'start' (what a target
+    planned from there is refused with, the same text wherever it is computed)."""
+    try:
+        return reference_start(kin, traj, t, q)
+    except PoseRejected as exc:
+        raise PoseRejected('start', f'the active reference has no Cartesian state here '
+                                    f'({exc})') from None  # fmt: skip
 
 
 class ActiveReference:
@@ -132,13 +157,7 @@ class ActiveReference:
     def cartesian_start(self, t: float, q: np.ndarray):
         """(CartesianState, q (6,) [rad]) of the active reference at t [s] (a Cartesian
         reference's joint angles by IK nearest the measured ``q``)."""
-        traj = self.traj
-        if isinstance(traj, CartesianTrajectory):
-            s = traj.sample(t)
-            return s, cartesian_to_joint(self.kin, s, q, traj.branch,
-                                         thresholds=NO_THRESHOLDS)[0]  # fmt: skip
-        qr, qdr, qddr = traj.sample(t)
-        return joint_to_cartesian(self.kin, qr, qdr, qddr), qr
+        return reference_start(self.kin, self.traj, t, q)
 
     # -- goals ---------------------------------------------------------------------------
     def joint_goal(self, goal: Goal, t: float, q: np.ndarray) -> Trajectory:
@@ -190,11 +209,7 @@ class ActiveReference:
         yet taken (:meth:`take_pose`). PoseRejected with its reason. ``plan``: what plans
         it (target, t, start, q_start), default the planner's ``plan`` (a planning process's
         equal one: :class:`~.plan_worker.PlanWorker`)."""
-        try:
-            start, q_start = self.cartesian_start(t, q)
-        except PoseRejected as exc:
-            raise PoseRejected('start', f'the active reference has no Cartesian state here '
-                                        f'({exc})') from None  # fmt: skip
+        start, q_start = target_start(self.kin, self.traj, t, q)
         return (plan or self.planner.plan)(target, t, start, q_start)
 
     def take_pose(self, target: PoseTarget, traj: CartesianTrajectory, t: float,
