@@ -1,11 +1,14 @@
 """
 The planning process (servo.plan_worker, servo_node's ``planning: process``), issue 17: a
 target's path check runs in a child interpreter, and the caller gets the trajectory that
-planning in place gives, to the bit, or the same refusal; a child that dies is reported
-(PlanWorkerLost) and the servo plans in its own process from then on; the child ends when
-closed, and when its parent's end of the socket goes away. No ROS.
+planning in place gives, to the bit, or the same refusal; from a reference the child
+planned, the start state is computed there (the same start, the same refusal), and a
+reference it no longer keeps falls back to the start computed here; a child that dies is
+reported (PlanWorkerLost) and the servo plans in its own process from then on; the child
+ends when closed, and when its parent's end of the socket goes away. No ROS.
 """
 
+import math
 import os
 import signal
 import subprocess
@@ -24,9 +27,15 @@ from puma560_control.servo.cartesian_trajectory import (
     joint_to_cartesian,
     validate_pose,
 )
-from puma560_control.servo.plan_worker import PlanWorker, PlanWorkerLost
+from puma560_control.servo.plan_worker import (
+    KEPT_PLANS,
+    PlanWorker,
+    PlanWorkerLost,
+)
+from puma560_control.servo.reference import reference_start, target_start
 from puma560_control.servo.servo_core import Log, ServoConfig, ServoCore
-from puma560_control.servo.trajectory import PUMA560_LIMITS
+from puma560_control.servo.trajectory import PUMA560_LIMITS, reference_from_state
+from puma560_dynamics.operational import SingularityThresholds
 from puma560_dynamics.rotations import exp_so3, quat_from_matrix
 from puma560_dynamics.tool_kinematics import ToolKinematics
 
@@ -161,11 +170,11 @@ def test_started_by_hand_it_says_how_it_is_used():
     assert r.returncode == 2 and 'started by PlanWorker' in r.stderr
 
 
-def make_core():
+def make_core(**config):
     logs = []
     log = Log(*(lambda m, lv=lv: logs.append((lv, m)) for lv in ('info', 'warn', 'error')))
     core = ServoCore(ServoConfig(names=NAMES, limits=PUMA560_LIMITS, local_model=True,
-                                 planning='thread'), log)  # fmt: skip
+                                 planning='thread', **config), log)  # fmt: skip
     return core, logs
 
 
@@ -202,3 +211,155 @@ def test_the_core_plans_targets_in_its_process_and_falls_back_when_it_dies():
         assert any(lv == 'error' and 'planning thread from now on' in m for lv, m in logs)
     finally:
         core.close_worker()
+
+
+# -- the start of a target computed in the planning process ------------------------------
+def stream(n: int, q=Q0):
+    """n targets 2 cm apart (a teleop stream) on a circle of 0.1 m in the y-z plane, the
+    orientation swinging 0.1 rad about z with it."""
+    T = KIN.fk(q)
+    centre = T[:3, 3] + [-0.1, -0.1, -0.15]
+    out = []
+    for k in range(1, n + 1):
+        a = 0.2 * k  # the chord 2 x 0.1 m x sin(0.1): 2 cm
+        p = centre + 0.1 * np.array([0.0, math.cos(a), math.sin(a)])
+        R = exp_so3([0.0, 0.0, 0.1 * math.sin(a)]) @ T[:3, :3]
+        out.append(validate_pose(p, quat_from_matrix(R)))
+    return out
+
+
+def measured(ref, t):
+    """A measured q near the reference's joint image at t (the IK's seed)."""
+    return reference_start(KIN, ref, t, Q0)[1] + 1e-4
+
+
+def test_a_chain_planned_from_the_process_copies_is_the_chain_planned_here(worker):
+    """Each target of a stream planned from the previous one mid-motion, its start computed
+    in the process on its copy: the trajectories are those of the chain planned in place,
+    to the bit (start, samples before, during and after, path), and every start after the
+    first was computed there."""
+    planner = CartesianPlanner(KIN)
+    targets = stream(8)
+    here = planner.plan(targets[0], 1.0, rest(), Q0)
+    there = worker.plan(planner, targets[0], 1.0, rest(), Q0)
+    assert there.origin is not None and same_trajectory(there, here)
+    before, speed = worker.plans_from, []
+    for k, tgt in enumerate(targets[1:], start=1):
+        t = 1.0 + 0.05 * k  # the previous motion under way (0.4 m/s asked of 0.3)
+        q = measured(here, t)
+        speed.append(float(np.linalg.norm(here.sample(t).velocity[:3])))
+        here = planner.plan(tgt, t, *target_start(KIN, here, t, q))
+        there = worker.plan_from(planner, tgt, t, q, there)
+        assert there is not None and same_trajectory(there, here), k
+    assert worker.plans_from - before == len(targets) - 1
+    assert speed[-1] > 0.1  # [m/s]: replaced mid-motion, not at rest
+
+
+def test_a_reference_the_process_does_not_keep_is_not_asked_for_or_answered_unknown(worker):
+    """Evicted (KEPT_PLANS newer plans), of another process, planned in place, a joint
+    reference, or of an older planner: None, and the caller computes the start."""
+    planner = CartesianPlanner(KIN)
+    tgt = stream(2)[1]
+    ref = worker.plan(planner, stream(1)[0], 1.0, rest(), Q0)
+    for dz in np.linspace(-0.02, -0.06, KEPT_PLANS):
+        worker.plan(planner, target((0.0, 0.0, dz), (0.0, 0.0, 0.0)), 1.0, rest(), Q0)
+    unknown = worker.unknown
+    assert worker.plan_from(planner, tgt, 1.05, Q0, ref) is None
+    assert worker.unknown == unknown + 1  # asked, and the child no longer had it
+    kept = worker.plan(planner, stream(1)[0], 1.0, rest(), Q0)
+    other = PlanWorker()
+    try:
+        foreign = other.plan(planner, stream(1)[0], 1.0, rest(), Q0)
+    finally:
+        other.close()
+    joint = reference_from_state(Q0, np.zeros(6), 1.0, PUMA560_LIMITS)
+    for ref in (foreign, planner.plan(stream(1)[0], 1.0, rest(), Q0), joint):
+        assert worker.plan_from(planner, tgt, 1.05, Q0, ref) is None
+    newer = CartesianPlanner(KIN)  # a parameter change: the copies go with the old planner
+    assert worker.plan_from(newer, tgt, 1.05, Q0, kept) is None
+    again = worker.plan(newer, stream(1)[0], 1.0, rest(), Q0)
+    for p in (newer, planner):
+        assert worker.plan_from(p, tgt, 1.05, Q0, kept) is None
+    assert worker.unknown == unknown + 1  # none of these was asked for
+    assert worker.plan_from(newer, tgt, 1.05, Q0, again) is not None  # kept again
+
+
+def test_a_start_the_reference_has_no_state_at_is_refused_with_the_same_reason(worker):
+    """A path checked at its ends only (check_dt 10 s, no singularity thresholds) crosses
+    the cylinder about the joint-1 axis the wrist centre cannot enter: mid-path the
+    reference has no joint state, and a target from there is refused 'start' by the
+    process with the text the servo gives when it computes the start itself."""
+    loose = CartesianPlanner(KIN, thresholds=SingularityThresholds(0.0, 0.0, 0.0),
+                             check_dt=10.0)  # fmt: skip
+    qa, qb = np.deg2rad([-60.0, 60.0, 160.0, 0.0, 45.0, 0.0]), np.deg2rad([60.0, 60, 160, 0, 45, 0])
+    Tb = KIN.fk(qb)
+    across = validate_pose(Tb[:3, 3], quat_from_matrix(Tb[:3, :3]))
+    here = loose.plan(across, 0.0, rest(qa), qa)
+    there = worker.plan(loose, across, 0.0, rest(qa), qa)
+    tgt = validate_pose(Tb[:3, 3] + [0.0, 0.0, 0.02], quat_from_matrix(Tb[:3, :3]))
+    t = 0.5 * here.duration
+    with pytest.raises(PoseRejected) as in_place:
+        target_start(KIN, here, t, qa)
+    unknown, plans = worker.unknown, worker.plans
+    with pytest.raises(PoseRejected) as in_process:
+        worker.plan_from(loose, tgt, t, qa, there)
+    assert in_process.value.reason == in_place.value.reason == 'start'
+    assert str(in_process.value) == str(in_place.value)
+    assert 'no Cartesian state here (unreachable: ' in str(in_place.value)
+    assert (worker.unknown, worker.plans) == (unknown, plans)  # answered there: refused
+
+
+def run_chain(core, targets, evict_at: int | None = None):
+    """Targets handed over 50 ms of state time apart, each planned by a planning thread at
+    t_swap = stamp + the lead (0.5 s: longer than any plan takes, so the same for two
+    cores) and swapped in there; the measured q near the reference's joint image. Before
+    target ``evict_at`` the process's copies are pushed out by KEPT_PLANS other plans."""
+    got, t = [], 0.0
+    for k, tgt in enumerate(targets):
+        q = measured(core.traj, t) if core.traj is not None else Q0
+        assert core.accept_state_values(q, np.zeros(6), round(t * 1e9))
+        core.step()
+        if k == evict_at:
+            for dz in np.linspace(-0.02, -0.06, KEPT_PLANS):
+                core.worker.plan(core.planner, target((0.0, 0.0, dz), (0.0, 0.0, 0.0)), 1.0,
+                                 rest(), Q0)  # fmt: skip
+        assert core.accept_pose(tgt.position, tgt.orientation)
+        th = threading.Thread(target=core.plan_next, args=(30.0,), daemon=True)
+        th.start()
+        deadline = time.monotonic() + 30.0
+        while core.handover.ready is None:
+            assert time.monotonic() < deadline, 'no plan within 30 s'
+            time.sleep(0.001)
+        ready = core.handover.ready
+        t = ready.t_swap
+        assert core.accept_state_values(measured(core.traj, t), np.zeros(6), round(t * 1e9))
+        core.step()
+        th.join(30.0)
+        assert core.traj is ready.traj
+        got.append(core.traj)
+        t += 0.05
+    return got
+
+
+def test_the_core_plans_a_stream_through_the_process_as_in_its_thread():
+    """The servo core with a planning process: each target after the first (from the
+    restart's joint reference) gets its start computed in the process, one after an
+    eviction falls back to the start computed here, and the trajectories are those of the
+    core planning in its thread, to the bit."""
+    targets = stream(6)
+    cores = []
+    try:
+        for with_process in (True, False):
+            core, _ = make_core(plan_lead_s=0.5)
+            cores.append(core)
+            if with_process:
+                assert core.start_worker()
+        w = cores[0].worker
+        through = run_chain(cores[0], targets, evict_at=3)
+        assert (w.plans_from, w.unknown) == (len(targets) - 2, 1)
+        assert cores[1].worker is None
+        for a, b in zip(through, run_chain(cores[1], targets), strict=True):
+            assert same_trajectory(a, b)
+    finally:
+        for core in cores:
+            core.close_worker()

@@ -14,6 +14,18 @@ tens of microseconds, the same trajectory to the bit as planning in place). The 
 (its kinematics, limits and thresholds) is sent when it is a new object (a run-time
 parameter change makes a new one), then named by a token.
 
+The start of a target. A target is planned from the active reference's state at its swap
+time, and for a Cartesian reference that state's joint angles come from an IK
+(:func:`~.reference.target_start`: 0.6-0.9 ms of the parent's lock). The child keeps its
+newest :data:`KEPT_PLANS` trajectories for its current planner, each under an id it
+answers with; the parent's rebuilt trajectory carries (worker serial, planner token, id) as
+its ``origin``. When the active reference is such a trajectory, :meth:`PlanWorker.plan_from`
+sends only the target, the time, the measured q and the id: the child computes the start
+on its copy (the same function on the same numbers: the same start to the bit), plans from
+it and sends the start back with the plan, which the parent rebuilds from. A copy the
+child no longer has (evicted; a new planner) is answered 'unknown' and the caller computes
+the start itself, as before: the same plan, slower.
+
 The child is a fresh interpreter, ``python -m puma560_control.servo.plan_worker FD``
 (forking a process whose middleware threads run is unsafe; multiprocessing's 'spawn' would
 import the parent's main script again, which a user's script need not allow), talking
@@ -28,35 +40,94 @@ its own process from then on. No ROS.
 
 from __future__ import annotations
 
+import itertools
+import pickle
 import signal
 import socket
 import subprocess
 import sys
 import threading
+import time
+from collections import OrderedDict
 from multiprocessing.connection import Connection
+from typing import TYPE_CHECKING
 
-from puma560_control.servo.cartesian_trajectory import (
-    CartesianPlanner,
-    CartesianTrajectory,
-    PoseRejected,
-)
+if TYPE_CHECKING:
+    from puma560_control.servo.cartesian_trajectory import CartesianPlanner, CartesianTrajectory
 
-__all__ = ['PlanWorker', 'PlanWorkerLost']
+__all__ = ['PlanWorker', 'PlanWorkerLost', 'KEPT_PLANS']
 
 _CLOSE_S = 5.0  # [s] for the child to end after the pipe is closed, before it is killed
+# The child's copies of its newest plans. More than one: the active reference is not always
+# the newest plan (a plan dropped or made again after it came late was planned from the
+# same active reference); a handful bounds the child's memory (~10 kB a 2 s motion).
+KEPT_PLANS = 4
 
 
 class PlanWorkerLost(RuntimeError):
     """The planning process is gone (killed, crashed) or refused to answer: plan in place."""
 
 
+# -- the child ---------------------------------------------------------------------------
+class _Child:
+    """The child's state: its newest planner (token, planner) and the copies of its newest
+    plans for it (id -> CartesianTrajectory, the least recently used first)."""
+
+    def __init__(self):
+        # imported here: the parent's end needs neither (the servo imported them already)
+        from puma560_control.servo.cartesian_trajectory import PoseRejected
+        from puma560_control.servo.reference import target_start
+
+        self._rejected = PoseRejected
+        self._target_start = target_start
+        self.current: tuple[int, CartesianPlanner] | None = None
+        self.kept: OrderedDict[int, CartesianTrajectory] = OrderedDict()
+        self._ids = itertools.count(1)
+
+    def answer(self, msg) -> tuple[str, object] | None:
+        """The answer to one message (None: a planner, kept without an answer)."""
+        if msg[0] == 'planner':
+            self.current = (msg[1], msg[2])
+            self.kept.clear()  # copies of an older planner's plans are never asked for
+            return None
+        kind, token, target, start_time = msg[:4]
+        try:
+            if self.current is None or self.current[0] != token:
+                raise RuntimeError(f'no planner {token} (the newest: '
+                                   f'{None if self.current is None else self.current[0]})')
+            planner = self.current[1]
+            if kind == 'plan':
+                start, q_start = msg[4], msg[5]
+            else:  # 'plan_from': the start on the copy of the reference
+                q, ref_id = msg[4], msg[5]
+                ref = self.kept.get(ref_id)
+                if ref is None:
+                    return ('unknown', ref_id)
+                self.kept.move_to_end(ref_id)
+                start, q_start = self._target_start(planner.kin, ref, start_time, q)
+            traj, path = planner.plan_with_path(target, start_time, start, q_start)
+            n = next(self._ids)
+            self.kept[n] = traj
+            while len(self.kept) > KEPT_PLANS:
+                self.kept.popitem(last=False)
+            back = (start, q_start) if kind == 'plan_from' else None
+            return ('ok', (path, n, back))
+        except self._rejected as exc:
+            return ('rejected', exc)
+        except ValueError as exc:
+            return ('invalid', str(exc))
+        except Exception as exc:  # noqa: BLE001 (reported to the parent, which plans itself)
+            return ('error', f'{type(exc).__name__}: {exc}')
+
+
 def serve(conn) -> None:
     """The child's loop: ('planner', token, planner) keeps a planner; ('plan', token,
-    target, start_time, start, q_start) answers ('ok', PathPlan), ('rejected', PoseRejected)
-    or ('invalid', message) (a ValueError of the arguments); ('close',) or the end of the
-    pipe ends it."""
+    target, start_time, start, q_start) and ('plan_from', token, target, start_time, q,
+    id) answer ('ok', (PathPlan, id, None or (start, q_start))), ('unknown', id) (no copy
+    of that reference), ('rejected', PoseRejected) or ('invalid', message) (a ValueError of
+    the arguments); ('close',) or the end of the pipe ends it."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    current: tuple[int, CartesianPlanner] | None = None  # (token, planner): the newest
+    child = _Child()
     while True:
         try:
             msg = conn.recv()
@@ -64,30 +135,26 @@ def serve(conn) -> None:
             return
         if msg[0] == 'close':
             return
-        if msg[0] == 'planner':
-            current = (msg[1], msg[2])
+        answer = child.answer(msg)
+        if answer is None:
             continue
-        _, token, target, start_time, start, q_start = msg
-        try:
-            if current is None or current[0] != token:
-                raise RuntimeError(f'no planner {token} (the newest: '
-                                   f'{None if current is None else current[0]})')
-            answer = ('ok', current[1].plan_path(target, start_time, start, q_start))
-        except PoseRejected as exc:
-            answer = ('rejected', exc)
-        except ValueError as exc:
-            answer = ('invalid', str(exc))
-        except Exception as exc:  # noqa: BLE001 (reported to the parent, which plans itself)
-            answer = ('error', f'{type(exc).__name__}: {exc}')
         try:
             conn.send(answer)
         except (EOFError, OSError):
             return
 
 
+# -- the parent's end --------------------------------------------------------------------
 class PlanWorker:
-    """The parent's end (module docstring). ``plan`` is called from one thread at a time
-    (a lock serialises callers); ``close`` from any."""
+    """The parent's end (module docstring). ``plan`` and ``plan_from`` are called from one
+    thread at a time (a lock serialises callers); ``close`` from any.
+
+    Counters: ``plans`` answered by the child, ``plans_from`` of them from a start computed
+    there, ``unknown`` copies asked for that the child no longer had; ``wait_s`` [s] the
+    time spent waiting for answers (blocked in the socket's read, without the interpreter
+    lock), summed."""
+
+    _serials = itertools.count(1)
 
     def __init__(self):
         mine, theirs = socket.socketpair()
@@ -104,8 +171,12 @@ class PlanWorker:
         self._lock = threading.Lock()
         self._planner: CartesianPlanner | None = None
         self._token = 0
+        self.serial = next(PlanWorker._serials)  # this child's, for the trajectories' origin
         self.closed = False
-        self.plans = 0  # answered by the child
+        self.plans = 0
+        self.plans_from = 0
+        self.unknown = 0
+        self.wait_s = 0.0
 
     @property
     def pid(self) -> int | None:
@@ -117,25 +188,73 @@ class PlanWorker:
     def plan(self, planner: CartesianPlanner, target, start_time: float, start,
              q_start) -> CartesianTrajectory:  # fmt: skip
         """``planner.plan(target, start_time, start, q_start)``, its path checked in the
-        child: the same trajectory, or the same PoseRejected / ValueError. PlanWorkerLost if
-        the child is gone (or closed)."""
+        child: the same trajectory (its ``origin`` set: the child keeps a copy), or the
+        same PoseRejected / ValueError. PlanWorkerLost if the child is gone (or closed)."""
         with self._lock:
-            if self.closed:
-                raise PlanWorkerLost('the planning process was closed')
-            try:
-                if planner is not self._planner:
-                    self._token += 1
-                    self._conn.send(('planner', self._token, planner))
-                    self._planner = planner
-                self._conn.send(('plan', self._token, target, start_time, start, q_start))
-                kind, value = self._conn.recv()  # waits without the interpreter lock
-            except (EOFError, OSError) as exc:
-                self._planner = None
-                raise PlanWorkerLost(f'the planning process (pid {self.pid}) is gone: '
-                                     f'{type(exc).__name__}') from None  # fmt: skip
+            token, (kind, value) = self._ask(planner, 'plan', target, start_time, start,
+                                             q_start)  # fmt: skip
+        return self._result(planner, target, start_time, start, token, kind, value)
+
+    def plan_from(self, planner: CartesianPlanner, target, start_time: float, q,
+                  reference) -> CartesianTrajectory | None:  # fmt: skip
+        """
+        The plan of ``target`` from the state of the active reference ``reference`` at
+        start_time [s] (measured joint angles ``q`` (6,) [rad]), that start computed in the
+        child on its copy of the reference (:func:`~.reference.target_start`: the same
+        start, PoseRejected 'start' with the same text): what
+        ``plan(planner, target, start_time, *target_start(kin, reference, start_time, q))``
+        gives. None when the child has no copy: without asking for a reference it did not
+        plan (a joint Trajectory, one planned in place or by another process, by an older
+        planner), after asking for one it no longer keeps (evicted: ``unknown``); the
+        caller then computes the start itself and calls :meth:`plan`.
+        """
+        origin = getattr(reference, 'origin', None)  # a joint Trajectory has none
+        with self._lock:
+            if origin is None or origin[0] != self.serial or planner is not self._planner \
+                    or origin[1] != self._token:
+                return None
+            token, (kind, value) = self._ask(planner, 'plan_from', target, start_time, q,
+                                             origin[2])  # fmt: skip
+        if kind == 'unknown':
+            self.unknown += 1
+            return None
+        traj = self._result(planner, target, start_time, None, token, kind, value)
+        self.plans_from += 1
+        return traj
+
+    def _ask(self, planner, kind: str, *args):
+        """Send the planner if new, then (kind, token, *args); (token, the answer). Holding
+        self._lock."""
+        if self.closed:
+            raise PlanWorkerLost('the planning process was closed')
+        try:
+            if planner is not self._planner:
+                self._token += 1
+                self._conn.send(('planner', self._token, planner))
+                self._planner = planner
+            self._conn.send((kind, self._token, *args))
+            return self._token, self._answer()
+        except (EOFError, OSError) as exc:
+            self._planner = None
+            raise PlanWorkerLost(f'the planning process (pid {self.pid}) is gone: '
+                                 f'{type(exc).__name__}') from None  # fmt: skip
+
+    def _answer(self):
+        """The next answer (kind, value)."""
+        t = time.perf_counter()
+        data = self._conn.recv_bytes()  # waits without the interpreter lock
+        self.wait_s += time.perf_counter() - t
+        return pickle.loads(data)  # what Connection.recv does, timed apart
+
+    def _result(self, planner, target, start_time: float, start, token: int, kind: str,
+                value) -> CartesianTrajectory:  # fmt: skip
         if kind == 'ok':
+            path, n, back = value
             self.plans += 1
-            return planner.rebuild(target, start_time, start, value)
+            traj = planner.rebuild(target, start_time, start if back is None else back[0],
+                                   path)  # fmt: skip
+            traj.origin = (self.serial, token, n)
+            return traj
         if kind == 'rejected':
             raise value
         if kind == 'invalid':

@@ -539,13 +539,23 @@ class ServoCore:
 
     def _plan_pose(self, target, t_swap: float, q: np.ndarray) -> CartesianTrajectory:
         """A target's plan for the planning thread: its path checked in the planning process
-        when there is one (the same trajectory), else here. A lost process is logged and
-        the targets are planned here from then on."""
+        when there is one (the same trajectory), else here. When the process planned the
+        active reference, the start state (a sample and its IK: 0.6-0.9 ms of this
+        process's lock) is computed there too (:meth:`PlanWorker.plan_from`). A lost
+        process is logged and the targets are planned here from then on."""
         w = self.worker
         if w is not None:
+            planner = self.reference.planner
             try:
-                return self.reference.plan_pose(
-                    target, t_swap, q, plan=lambda *a: w.plan(self.reference.planner, *a))
+                # the process's IK is its planner's kinematics: this reference's (the tool
+                # offset is read-only), so the start is the one computed here, to the bit
+                traj = w.plan_from(planner, target, t_swap, q, self.reference.traj)
+                if traj is None:
+                    # no copy there (a joint reference, one planned here, evicted): the start
+                    # computed here as before, the same plan, only slower (the IK here)
+                    traj = self.reference.plan_pose(target, t_swap, q,
+                                                    plan=lambda *a: w.plan(planner, *a))
+                return traj
             except PlanWorkerLost as exc:
                 self.worker = None
                 w.close()
