@@ -16,6 +16,9 @@ ALLOWED_SKIPS = {
     'test/test_ros_domain.py::test_avoids_a_domain_whose_ports_are_bound':
         'needs two UDP ports free; another process on a shared machine may hold one, which '
         'says nothing about the code',
+    'test/test_plan_worker.py::test_the_process_leaves_the_cpu_its_parent_is_pinned_to':
+        'skips only on a machine with a single CPU, where there is no other CPU to move the '
+        'planning process to',
 }
 
 

@@ -5,9 +5,11 @@ planning in place gives, to the bit, or the same refusal; from a reference the c
 planned, the start state is computed there (the same start, the same refusal), and a
 reference it no longer keeps falls back to the start computed here; a child that dies is
 reported (PlanWorkerLost) and the servo plans in its own process from then on; the child
-ends when closed, and when its parent's end of the socket goes away. No ROS.
+ends when closed, and when its parent's end of the socket goes away; it leaves the CPUs of
+a parent pinned to a CPU of its own. No ROS.
 """
 
+import errno
 import math
 import os
 import signal
@@ -31,6 +33,9 @@ from puma560_control.servo.plan_worker import (
     KEPT_PLANS,
     PlanWorker,
     PlanWorkerLost,
+    cpu_list,
+    leave_parent_cpus,
+    machine_cpus,
 )
 from puma560_control.servo.reference import reference_start, target_start
 from puma560_control.servo.servo_core import Log, ServoConfig, ServoCore
@@ -202,7 +207,8 @@ def test_the_core_plans_targets_in_its_process_and_falls_back_when_it_dies():
     core, logs = make_core()
     try:
         assert core.start_worker() and core.worker.alive()
-        assert any('planning process started' in m for _, m in logs)
+        started = f'planning process started (pid {core.worker.pid}, on CPUs '  # where it runs
+        assert any(lv == 'info' and m.startswith(started) for lv, m in logs), logs
         ready = run_target(core, 0.0)
         assert core.traj is ready.traj and core.worker.plans >= 2  # the warm-up and this
         os.kill(core.worker.pid, signal.SIGKILL)
@@ -363,3 +369,67 @@ def test_the_core_plans_a_stream_through_the_process_as_in_its_thread():
     finally:
         for core in cores:
             core.close_worker()
+
+
+# -- the planning process's CPUs -----------------------------------------------------------
+def test_cpu_lists_and_the_decision_to_move():
+    assert cpu_list('0-1,4\n') == {0, 1, 4} and cpu_list('3') == {3}
+    for bad in ('', '1-0', 'a'):
+        with pytest.raises(ValueError):
+            cpu_list(bad)
+    assert machine_cpus() >= os.sched_getaffinity(0)
+    calls = []
+
+    def put(pid, cpus):
+        calls.append(set(cpus))
+
+    assert leave_parent_cpus({0, 1}, lambda pid: {0, 1}, put) == 'on CPUs [0, 1], as its parent'
+    assert calls == []  # not pinned: left alone
+    where = {'now': {3}}
+    moved = leave_parent_cpus({0, 1, 2, 3}, lambda pid: where['now'],
+                              lambda pid, cpus: where.update(now=set(cpus)))  # fmt: skip
+    assert where['now'] == {0, 1, 2}
+    assert moved == 'on CPUs [0, 1, 2], moved off the CPUs [3] it inherited'
+    for exc in (PermissionError(errno.EPERM, 'not permitted'),
+                OSError(errno.EINVAL, 'Invalid argument')):  # fmt: skip
+
+        def refuse(pid, cpus, exc=exc):
+            raise exc
+
+        said = leave_parent_cpus({0, 1}, lambda pid: {1}, refuse)
+        assert said.startswith('on CPUs [1], as its parent: not moved to [0] (')
+        assert type(exc).__name__ in said
+    with pytest.raises(OSError):  # anything else is not a refusal to hide
+
+        def broken(pid, cpus):
+            raise OSError(errno.EIO, 'I/O error')
+
+        leave_parent_cpus({0, 1}, lambda pid: {1}, broken)
+
+
+def test_the_process_leaves_the_cpu_its_parent_is_pinned_to():
+    """A parent pinned to one CPU (as make demo pins the servo's process): the child runs
+    on the others, and says so; an unpinned parent's child stays where it is."""
+    cpus = machine_cpus()
+    if len(cpus) < 2:
+        pytest.skip(f'a single CPU ({sorted(cpus)}): no other CPU to move the process to')
+    mine = os.sched_getaffinity(0)
+    loop_cpu = max(mine)
+    workers = []
+    try:
+        os.sched_setaffinity(0, {loop_cpu})
+        workers.append(PlanWorker())  # inherits {loop_cpu}
+        os.sched_setaffinity(0, cpus)
+        workers.append(PlanWorker())  # inherits all
+        for w in workers:
+            w.plan(CartesianPlanner(KIN), target(), 0.0, rest(), Q0)  # reads where it runs
+        pinned, free = workers
+        assert os.sched_getaffinity(pinned.pid) == cpus - {loop_cpu}
+        assert pinned.where == (f'on CPUs {sorted(cpus - {loop_cpu})}, moved off the CPUs '
+                                f'[{loop_cpu}] it inherited')  # fmt: skip
+        assert os.sched_getaffinity(free.pid) == cpus
+        assert free.where == f'on CPUs {sorted(cpus)}, as its parent'
+    finally:
+        os.sched_setaffinity(0, mine)
+        for w in workers:
+            w.close()

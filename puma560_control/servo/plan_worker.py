@@ -35,12 +35,21 @@ messages). It stays in the parent's process group (a group kill ends both), igno
 parent closes the socket or dies (its read sees the end). :meth:`PlanWorker.close` ends it
 on every path.
 If it dies, :meth:`PlanWorker.plan` raises :class:`PlanWorkerLost` and the caller plans in
-its own process from then on. No ROS.
+its own process from then on.
+
+Its CPUs. The child inherits the affinity of the thread that started it; the demo pins the
+servo's whole process (the 1 kHz loop) to one CPU, where the child's planning would compete
+with the loop. So the child's first act (before its imports, ~1.3 s of CPU) is
+:func:`leave_parent_cpus`: if it inherited a strict subset of the machine's CPUs it moves
+to the others; its first message says where it runs (:attr:`PlanWorker.where`, in the
+servo's start line). No ROS.
 """
 
 from __future__ import annotations
 
+import errno
 import itertools
+import os
 import pickle
 import signal
 import socket
@@ -49,23 +58,71 @@ import sys
 import threading
 import time
 from collections import OrderedDict
+from collections.abc import Callable
 from multiprocessing.connection import Connection
 from typing import TYPE_CHECKING
 
-if TYPE_CHECKING:
+if TYPE_CHECKING:  # imported by the child only once it left its parent's CPUs (main)
     from puma560_control.servo.cartesian_trajectory import CartesianPlanner, CartesianTrajectory
 
-__all__ = ['PlanWorker', 'PlanWorkerLost', 'KEPT_PLANS']
+__all__ = ['PlanWorker', 'PlanWorkerLost', 'KEPT_PLANS', 'cpu_list', 'machine_cpus',
+           'leave_parent_cpus']  # fmt: skip
 
 _CLOSE_S = 5.0  # [s] for the child to end after the pipe is closed, before it is killed
 # The child's copies of its newest plans. More than one: the active reference is not always
 # the newest plan (a plan dropped or made again after it came late was planned from the
 # same active reference); a handful bounds the child's memory (~10 kB a 2 s motion).
 KEPT_PLANS = 4
+_ONLINE = '/sys/devices/system/cpu/online'
 
 
 class PlanWorkerLost(RuntimeError):
     """The planning process is gone (killed, crashed) or refused to answer: plan in place."""
+
+
+# -- the child's CPUs --------------------------------------------------------------------
+def cpu_list(text: str) -> set[int]:
+    """The CPUs of a kernel CPU list such as '0-3,6' (ValueError if malformed)."""
+    cpus: set[int] = set()
+    for part in text.strip().split(','):
+        lo, sep, hi = part.partition('-')
+        first, last = int(lo), int(hi) if sep else int(lo)
+        if first < 0 or last < first:
+            raise ValueError(f'not a CPU list: {text!r}')
+        cpus.update(range(first, last + 1))
+    return cpus
+
+
+def machine_cpus() -> set[int]:
+    """The machine's online CPUs (the kernel's list; os.cpu_count() if unreadable)."""
+    try:
+        with open(_ONLINE) as fh:
+            return cpu_list(fh.read())
+    except (OSError, ValueError):
+        return set(range(os.cpu_count() or 1))
+
+
+def leave_parent_cpus(machine: set[int],
+                      get: Callable[[int], set[int]] = os.sched_getaffinity,
+                      put: Callable[[int, set[int]], None] = os.sched_setaffinity) -> str:
+    """
+    Move this process off the CPUs it inherited when they are a strict subset of
+    ``machine`` (a parent pinned to a CPU of its own: the loop's), onto the others; leave
+    it where it is otherwise. A refusal (EINVAL: CPUs outside a cpuset; PermissionError)
+    leaves it where it is. Returns where it runs, for the parent's start line.
+    """
+    inherited = set(get(0))
+    if not inherited < machine:
+        return f'on CPUs {sorted(inherited)}, as its parent'
+    others = machine - inherited
+    try:
+        put(0, others)
+    except OSError as exc:
+        if not isinstance(exc, PermissionError) and exc.errno != errno.EINVAL:
+            raise
+        return (f'on CPUs {sorted(inherited)}, as its parent: not moved to {sorted(others)} '
+                f'({type(exc).__name__}: {exc})')  # fmt: skip
+    return f'on CPUs {sorted(get(0))}, moved off the CPUs {sorted(inherited)} it inherited'
 
 
 # -- the child ---------------------------------------------------------------------------
@@ -74,7 +131,7 @@ class _Child:
     plans for it (id -> CartesianTrajectory, the least recently used first)."""
 
     def __init__(self):
-        # imported here: the parent's end needs neither (the servo imported them already)
+        # imported here, not at the top: the child leaves its parent's CPUs first (main)
         from puma560_control.servo.cartesian_trajectory import PoseRejected
         from puma560_control.servo.reference import target_start
 
@@ -152,7 +209,8 @@ class PlanWorker:
     Counters: ``plans`` answered by the child, ``plans_from`` of them from a start computed
     there, ``unknown`` copies asked for that the child no longer had; ``wait_s`` [s] the
     time spent waiting for answers (blocked in the socket's read, without the interpreter
-    lock), summed."""
+    lock), summed; ``where``: where the child runs (its first message, read with the first
+    answer), or None before."""
 
     _serials = itertools.count(1)
 
@@ -177,6 +235,7 @@ class PlanWorker:
         self.plans_from = 0
         self.unknown = 0
         self.wait_s = 0.0
+        self.where: str | None = None
 
     @property
     def pid(self) -> int | None:
@@ -240,11 +299,16 @@ class PlanWorker:
                                  f'{type(exc).__name__}') from None  # fmt: skip
 
     def _answer(self):
-        """The next answer (kind, value)."""
-        t = time.perf_counter()
-        data = self._conn.recv_bytes()  # waits without the interpreter lock
-        self.wait_s += time.perf_counter() - t
-        return pickle.loads(data)  # what Connection.recv does, timed apart
+        """The next answer (kind, value); the child's first message (where it runs) is kept
+        in ``where`` on the way."""
+        while True:
+            t = time.perf_counter()
+            data = self._conn.recv_bytes()  # waits without the interpreter lock
+            self.wait_s += time.perf_counter() - t
+            kind, value = pickle.loads(data)  # what Connection.recv does, timed apart
+            if kind != 'started':
+                return kind, value
+            self.where = value
 
     def _result(self, planner, target, start_time: float, start, token: int, kind: str,
                 value) -> CartesianTrajectory:  # fmt: skip
@@ -279,15 +343,21 @@ class PlanWorker:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """The child's entry: ``python -m puma560_control.servo.plan_worker FD``."""
+    """The child's entry: ``python -m puma560_control.servo.plan_worker FD``. It leaves its
+    parent's CPUs before anything else (:func:`leave_parent_cpus`), says where it runs,
+    then serves."""
     args = sys.argv[1:] if argv is None else argv
     if len(args) != 1 or not args[0].isdigit():
         print('usage: python -m puma560_control.servo.plan_worker FD (started by '
               'PlanWorker, not by hand)', file=sys.stderr)  # fmt: skip
         return 2
+    where = leave_parent_cpus(machine_cpus())
     conn = Connection(int(args[0]))
     try:
+        conn.send(('started', where))
         serve(conn)
+    except (EOFError, OSError):  # the parent went away before the first message
+        pass
     finally:
         conn.close()
     return 0

@@ -580,7 +580,7 @@ class ServoCore:
             self.log.error(f'{exc}: planning targets in the planning thread')
             return False
         self.worker = w
-        self.log.info(f'planning process started (pid {w.pid})')
+        self.log.info(f'planning process started (pid {w.pid}, {w.where})')
         return True
 
     def close_worker(self) -> None:
