@@ -337,8 +337,9 @@ def run_chain(core, targets, evict_at: int | None = None):
             assert time.monotonic() < deadline, 'no plan within 30 s'
             time.sleep(0.001)
         ready = core.handover.ready
-        t = ready.t_swap
-        assert core.accept_state_values(measured(core.traj, t), np.zeros(6), round(t * 1e9))
+        ns = math.ceil(ready.t_swap * 1e9) + 1  # a stamp at or after t_swap, in ns
+        t = ns * 1e-9
+        assert core.accept_state_values(measured(core.traj, t), np.zeros(6), ns)
         core.step()
         th.join(30.0)
         assert core.traj is ready.traj
