@@ -118,6 +118,7 @@ from puma560_control.wire.contract import (
     STREAM_PUB_QOS,
     STREAM_QOS_CHOICES,
     Controller,
+    Float64ArrayWire,
     JointStateWire,
     StateListener,
     command_prefix,
@@ -271,6 +272,7 @@ class ArmSim(Node):
         self.command_sub = self.create_subscription(
             Float64MultiArray, EFFORT_COMMANDS, self._on_command,
             QoSProfile(depth=COMMAND_DEPTH, reliability=reliability), raw=True)  # fmt: skip
+        self._warm_up()
         if self.lockstep:
             self.clock_pub = self.create_publisher(Clock, CLOCK, STREAM_PUB_QOS)
             self.create_timer(min(self.lockstep_timeout / 4, 0.01), self._on_watchdog)
@@ -292,6 +294,15 @@ class ArmSim(Node):
             f'arm_sim: {p["plant"]} plant, {p["clock_mode"]} at {p["publish_rate_hz"]:g} Hz, '
             f'friction {"on" if p["friction"] else "off"}, perturbation seed {seed}, payload '
             f'{p["payload_mass"]:g} kg')
+
+    def _warm_up(self) -> None:
+        """Compile (or load from numba's cache) the command's fast reader before the first
+        state goes out, on a command of this node's own making (the plant warmed itself in
+        make_plant): the first command's period would otherwise compile it, seconds on a
+        cold cache (in lockstep the servo's next command then waits for it)."""
+        wire = Float64ArrayWire(6)
+        read_float64_array(np.frombuffer(wire.encode(np.zeros(6)), dtype=np.uint8),
+                           wire.prefix, np.empty(6))  # fmt: skip
 
     # -- run-time parameters (node_params.RuntimeParameters) ----------------------------
     def _prepare_parameters(self, p: dict):

@@ -182,6 +182,9 @@ class DynamicsNode(Node):
                                         self._apply_parameters, self.get_logger().info,
                                         immediate=True)  # fmt: skip
         A0 = self.model.terms(np.zeros(6))[0]  # compile before the first period
+        z = np.zeros(6)  # and the state's fast reader, on a state in the node's own form
+        read_joint_state(np.frombuffer(self._wire.encode(0, z, z, z), dtype=np.uint8),
+                         self._wire.names_blob, np.empty(6), np.empty(6))  # fmt: skip
         if self.with_task_terms:
             task_terms(self.kin, A0, np.deg2rad([0.0, -30.0, 60.0, 0.0, 45.0, 0.0]), self.onset,
                        self.max_damping)  # fmt: skip
@@ -284,10 +287,12 @@ class DynamicsNode(Node):
     def _on_payload(self, msg: Inertia) -> None:
         """A load on link 6 (geometry_msgs/Inertia): the model with it from now on."""
         try:
-            self.model = self.source.with_payload(*payload_from_inertia(msg))
+            model = self.source.with_payload(*payload_from_inertia(msg))
         except ValueError as exc:
             self.rejections.reject('payload', str(exc), '; keeping the current model')
             return
+        model.terms(np.zeros(6))  # compiled before it is swapped in
+        self.model = model
         m, z, _, _ = self.source.payload
         self.get_logger().info(f'payload {m:g} kg at z6 = {z:g} m: {self.model!r}')
 

@@ -197,6 +197,7 @@ class ServoNode(Node):
         self.by_state = p['trigger'] == 'joint_state'
         self.loop = LoopStats(self.period, extras=('terms_age', 'command'))
         self._wire = JointStateWire(self.names)  # names_blob for the fast reader; ~/ messages
+        self._warm_up()
         # effort_commands name their writer (one writer of the arm's commands: contract)
         self._cmd_wire = Float64ArrayWire(6, writer_label(self.get_fully_qualified_name()))
         self._observe = (Decimator(1.0 / p['observation_rate_hz'])
@@ -255,6 +256,16 @@ class ServoNode(Node):
                     f'{self.core.local_model}, {p["rate_hz"]:g} Hz ({p["trigger"]}); '
                     f'Cartesian targets: {self.core.tracking}, tool_offset '
                     f'{np.asarray(p["tool_offset"]).tolist()}')  # fmt: skip
+
+    def _warm_up(self) -> None:
+        """Compile (or load from numba's cache) the state's fast reader before the first
+        state, on a state in the node's own form (the core warmed everything its periods
+        call when it was built): on a cold cache the first state's callback would otherwise
+        compile for seconds, so that the first command comes late (in lockstep: after the
+        arm's wait for it ran out, and the run is another run)."""
+        z = np.zeros(6)
+        read_joint_state(np.frombuffer(self._wire.encode(0, z, z, z), dtype=np.uint8),
+                         self._wire.names_blob, np.empty(6), np.empty(6))  # fmt: skip
 
     def _sim_time(self) -> bool:
         return bool(self.get_parameter('use_sim_time').value)

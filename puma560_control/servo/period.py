@@ -55,7 +55,9 @@ class CompiledPeriod:
         self.command = np.empty(6)
         self.cartesian_error = np.zeros(12)
         self._nonfinite_logged_at = -np.inf
-        self.joint(self.no_terms, zeros, zeros, (zeros, zeros, zeros))  # compiled now
+        # compiled now, the fallbacks' D/A too: the buffers hold nothing before a period
+        self.joint(self.no_terms, zeros, zeros, (zeros, zeros, zeros))
+        self.gravity(zeros)
 
     def joint(self, terms, q, qd, ref) -> int:
         """The joint law on terms (A, B, C, g), q, qd (6,) and ref (q_d, qd_d, qdd_d) into

@@ -305,7 +305,7 @@ class ServoCore:
         self.plan_info: tuple[int, int, float, float] | None = None
         self.task_used: TaskTerms | None = None  # those of the last Cartesian period
         self.saturated = False  # the last period's D/A saturated
-        model.terms(np.zeros(6))  # compile before the first period
+        _warm_model(model)  # compile before the first period
         _warm_cartesian(self)
 
     # What a run-time parameter change replaces (servo_node's dynamic parameters): the law,
@@ -358,7 +358,7 @@ class ServoCore:
     def set_model(self, model: ExplicitModel) -> None:
         """Use ``model`` for local evaluation from the next period on (a payload changed
         it); the PD baselines keep the gains they started with."""
-        model.terms(np.zeros(6))  # compiled and finite before it is swapped in
+        _warm_model(model)  # compiled and finite before it is swapped in
         self.terms_policy.model = model
 
     # -- inputs ------------------------------------------------------------------------
@@ -699,6 +699,14 @@ class ServoCore:
     def status_line(self) -> str:
         """The node's periodic status line (:meth:`ServoStats.status_line`)."""
         return self.stats.status_line()
+
+
+def _warm_model(model: ExplicitModel) -> None:
+    """Compile (or load from numba's cache) what the core calls of a model: the terms
+    (local evaluation, the fallbacks) and g (the gravity hold of lost states), so that no
+    period and no hold compiles."""
+    model.terms(np.zeros(6))
+    model.g(np.zeros(6))
 
 
 def _warm_target(core: ServoCore):

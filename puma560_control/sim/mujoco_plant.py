@@ -231,6 +231,24 @@ class MujocoPlant(Actuated):
         self.applied = applied
         self.time += dt
 
+    def warm_up(self) -> None:
+        """:meth:`Actuated.warm_up`, the divergence check and the compiled period, which is
+        run with a command that is not finite: it answers PERIOD_BAD_COMMAND having changed
+        nothing but its scratch output (MuJoCo's data, the friction callback's slots and
+        the state are untouched)."""
+        super().warm_up()
+        all_finite(self._qpos, self._qvel)
+        if self._fused is not None:
+            c = self.config
+            coeffs, slot, callback_slot, callback, step, model, data = self._fused
+            done = pk.mujoco_period(np.full(6, np.nan), c.max_torque, np.empty(6),
+                                    self._qfrc_applied, c.friction, c.coulomb, c.viscous,
+                                    c.stiction_velocity, coeffs, slot, callback_slot, callback,
+                                    step, model, data, c.substeps, self._qpos,
+                                    self._qvel)  # fmt: skip
+            if done != pk.PERIOD_BAD_COMMAND:
+                raise RuntimeError(f'MuJoCo plant: the warm-up period answered {done}')
+
     def _passive(self, m, d) -> None:
         """mjcb_passive: the friction joint force at this stage's velocity."""
         c = self.config

@@ -91,6 +91,13 @@ class Actuated:
             _vec6(a, 'tau_cmd', nonneg=False)  # raises with the reason
         return out
 
+    def warm_up(self) -> None:
+        """Compile (or load from numba's cache) the compiled code of a period before the
+        first one, on scratch values: the state is unchanged. On a cold cache that takes
+        seconds, which inside a period would make it late (in lockstep: the arm's wait for
+        the command runs out, and the run is another run)."""
+        self.command(np.zeros(6))
+
     def saturate(self, tau) -> np.ndarray:
         """Command clipped to the actuator limits (Table 7 maximum torque)."""
         m = self.config.max_torque
@@ -137,6 +144,12 @@ class Plant(Actuated):
         self.q, self.qd = self._integrator.step(self.q, self.qd, tau, dt, self.config.substeps)
         self.applied = tau
         self.time += dt
+
+    def warm_up(self) -> None:
+        """:meth:`Actuated.warm_up` and the RK4 step, from the current state into new
+        arrays (the integrator writes only its outputs)."""
+        super().warm_up()
+        self._integrator.step(self.q, self.qd, np.zeros(6), 1e-3, self.config.substeps)
 
     def hold(self, dt: float) -> None:
         """Brakes engaged: the joints are locked for dt [s] (velocity zero, position kept)."""

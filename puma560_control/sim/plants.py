@@ -28,7 +28,9 @@ def make_plant(kind: str, config: PlantConfig, q0=None, qd0=None,
     payload), starting at q0, qd0 [rad, rad/s] (zeros if None), with ``payload`` (mass [kg],
     centre of gravity on Z6 [m]). ValueError naming ``what`` (e.g. 'arm_sim.plant') and the
     reason for an unknown kind, a model MuJoCo refuses (with MuJoCo's message) or a payload
-    it rejects.
+    it rejects. The plant's compiled code is loaded (``warm_up``) before it is returned, so
+    that its first step compiles nothing: arm_sim builds its plant here at start-up and for
+    a run-time parameter change, before the swap at the period boundary.
     """
     if kind not in PLANTS:
         raise ValueError(f'{what}: must be one of {PLANTS}, got {kind!r}')
@@ -36,7 +38,9 @@ def make_plant(kind: str, config: PlantConfig, q0=None, qd0=None,
     if kind == 'explicit':
         if mass:
             config = replace(config, params=config.params.with_payload(mass, r_z=com_z))
-        return Plant(config, q0=q0, qd0=qd0)
+        plant = Plant(config, q0=q0, qd0=qd0)
+        plant.warm_up()
+        return plant
     from puma560_control.sim.mujoco_plant import MujocoPlant  # MuJoCo only when asked for
 
     try:
@@ -45,6 +49,7 @@ def make_plant(kind: str, config: PlantConfig, q0=None, qd0=None,
             plant.set_payload(mass, com_z)
     except ValueError as exc:
         raise ValueError(f'{what} = mujoco: {exc}') from None
+    plant.warm_up()
     return plant
 
 
