@@ -1,6 +1,6 @@
 """
 No period compiles: every node loads (on a cold cache: compiles) the numba code its periods
-call when it is built.
+call when it is built, and the lockstep loop starts at t = 0 however long that took.
 
 Why: numba compiles an entry point at its first call for a new signature, seconds on a cold
 cache (a fresh clone's, or a new source tree's: puma560_dynamics/_jit.py). Inside a period
@@ -158,3 +158,14 @@ def test_the_core_compiles_nothing_for_terms_fallbacks_or_the_gravity_hold():
     np.testing.assert_array_equal(hold, core.dac.quantize(model.g(Q0)).command)
     assert loaded() - before == set()
 
+
+@pytest.mark.closed_loop
+def test_the_loop_starts_at_t0_however_long_the_nodes_took_to_build():
+    """The arm joins the executor only when the loop starts: with a lockstep timeout far
+    shorter than the servo and the dynamics node take to build (~0.2 s warm; a minute on
+    a cold cache), it has not advanced when the loop is built, and the servo's first
+    period is t = 0."""
+    with LockstepLoop(arm={'lockstep_timeout_s': 0.02}) as loop:
+        assert loop.arm.steps == 0 and loop.arm.timeouts == 0
+        loop.run_until(0.01)
+        assert loop.record()['t'][0] == 0.0

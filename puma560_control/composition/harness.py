@@ -11,7 +11,13 @@ and ``servo_node`` on one executor with a private rclpy Context, for tests and b
 The nodes talk over DDS exactly as in separate processes; only the executor is shared.
 The arm advances one period when the servo's command arrives, so results do not depend on
 the machine's speed or load. The loop starts as soon as the nodes have discovered each
-other (the arm re-sends its first state then, rather than waiting for its timeout).
+other: the arm joins the executor only then and re-sends its first state, so that however
+long the nodes took to build, the first period is t = 0. Wall time enters only through
+the arm's ``lockstep_timeout_s`` (1 s here): a command that takes longer is not waited
+for (the arm advances with the held one, and the run is another run). Nothing in the
+nodes compiles after they are built (each loads its numba code at start-up, or compiles
+it on a cold cache), so only the caller can cause that: between building the loop and
+spinning it, or between two spins, compute nothing that takes that long.
 
 Fault injection (test/test_robustness.py): :meth:`LockstepLoop.publish` sends any message
 on any topic from the ``client`` node, :meth:`LockstepLoop.messages` records a topic,
@@ -115,8 +121,10 @@ class LockstepLoop:
             self._drain_pub = self.client.create_publisher(Empty, '~/drain', 10)
             self.client.create_subscription(Empty, '~/drain', self._on_drain, 10)
             self.executor.add_node(self.client)
+            # The arm joins the executor only when the loop starts (_start): building the
+            # other nodes takes wall time (seconds when numba compiles them on a cold
+            # cache), and its lockstep timeout must not run out meanwhile.
             self.arm = ArmSim(context=self.context, parameter_overrides=_overrides(arm_p))
-            self.executor.add_node(self.arm)
             self.servo = None
             if servo is not False:
                 self.start_servo(wait=False)
@@ -140,7 +148,8 @@ class LockstepLoop:
 
     def _start(self, wall_timeout: float = 10.0) -> None:
         """Check the parameters the servo and the dynamics node must share, wait until the
-        nodes are matched, then have the arm (re-)send its first state."""
+        nodes are matched, then put the arm on the executor and have it (re-)send its first
+        state: the loop's first period is t = 0 however long the nodes took to build."""
         if self.check_shared and self.servo is not None and self.dynamics is not None:
             check_must_equal(self.servo, self.dynamics)
 
@@ -157,8 +166,8 @@ class LockstepLoop:
             return ok
 
         self.spin_until(matched, wall_timeout)
-        if self.arm.steps == 0 and (self.servo is None or self.servo.core.stats['periods'] == 0):
-            self.arm.publish_state()
+        self.executor.add_node(self.arm)
+        self.arm.publish_state()
 
     def _take_off(self, node: Node) -> None:
         """Take a node off the executor for good. Events it had queued still run (on the
