@@ -9,10 +9,10 @@ Every row is one closed-loop run of the three nodes in one process
 (:class:`puma560_control.composition.harness.LockstepLoop`, the schedule of
 :func:`~puma560_control.composition.harness.run_standard_motion`),
 so the numbers depend neither on the
-machine's speed nor on its load, with one exception at start-up: if the servo misses the
-arm's t = 0 state (a race the harness has had: the arm published it before the servo's
-subscription matched), the first controlled period is t = 1 ms, 5999 periods instead of
-6000, which moves some entries by up to ~1 %. ``periods`` (table footer, JSON) says which.
+machine's speed nor on its load, nor on numba's cache being warm: the nodes compile (or
+load) all their code when they are built and the loop starts at t = 0 after that. What
+would break it is a command later than the arm's lockstep timeout; ``periods`` (6000 per
+run) and ``lockstep_timeouts`` (0; table footer, JSON ``stats``) say that none was.
 
 The baseline is the shipped configuration (config/puma560.yaml): computed torque, full
 model, printed Table A3 constants, configuration terms at 250 Hz (divider 4), 12-bit D/A,
@@ -213,13 +213,16 @@ def identified_params(c: dict, tmp: Path) -> dict:
 
     path = tmp / f'{len(list(tmp.iterdir()))}.yaml'
     servo = {}
+    # before the loop starts: its optimisation takes seconds, longer than the arm waits for
+    # a command (the harness's lockstep timeout), which would make the recording another
+    exc = None if c.get('payload') else default_excitation(seed=0)
     with LockstepLoop(arm=c['arm']) as loop:
         node, session = bi.attach(loop)
         try:
             if c.get('payload'):
                 poses, torques = record_static_poses(session)
             else:
-                rec = record_excitation(session, default_excitation(seed=0), 1)
+                rec = record_excitation(session, exc, 1)
         finally:
             bi.detach(loop, node)
     if c.get('payload'):
@@ -238,7 +241,8 @@ def identified_params(c: dict, tmp: Path) -> dict:
 
 def run_case(arm=None, servo=None, dynamics=None) -> tuple[dict, dict, np.ndarray]:
     """The standard motion (:meth:`LockstepLoop.standard_motion`): the record, the servo's
-    stats, and the age [s] of the terms used each period."""
+    stats (with ``lockstep_timeouts``: the arm's, expected 0), and the age [s] of the terms
+    used each period."""
     with LockstepLoop(arm=arm, servo=servo, dynamics=dynamics) as loop:
         node = loop.servo.core
         ages = []
@@ -252,7 +256,8 @@ def run_case(arm=None, servo=None, dynamics=None) -> tuple[dict, dict, np.ndarra
 
         node.current_terms = current_terms
         rec = loop.standard_motion()
-        return rec, dict(node.stats), np.asarray(ages)
+        stats = {**node.stats, 'lockstep_timeouts': loop.arm.timeouts}
+        return rec, stats, np.asarray(ages)
 
 
 def overall_rms(st: dict) -> float:
@@ -334,10 +339,11 @@ def main(argv=None) -> int:
     print(fmt_table(headers, table, title))
     elapsed = time.perf_counter() - t0
     n_per = sorted({r['periods'] for r in results})
+    timeouts = sum(r['stats']['lockstep_timeouts'] for r in results)
     print(
         f'\n{len(results)} runs, {elapsed:.0f} s wall. Lockstep: the numbers do not depend '
-        f"on the machine's speed or load; periods per run {n_per} (6000, or 5999 when the "
-        "servo missed the arm's t = 0 state: entries then move by up to ~1 %)."
+        f"on the machine's speed or load; periods per run {n_per} (6000), lockstep timeouts "
+        f'{timeouts} (0: no command came later than the arm waits).'
     )
 
     OUT.mkdir(parents=True, exist_ok=True)

@@ -3,12 +3,18 @@ Lockstep fingerprint: every row of the control quality map (bench/bench_control_
 run once, its record (t, q, q_ref, command per servo period) saved, so that a change of the
 nodes can be checked against the results it must keep ("lockstep numbers bit for bit").
 
-    .venv/bin/python tools/lockstep_fingerprint.py save  FILE.npz [--quick]
+    .venv/bin/python tools/lockstep_fingerprint.py save  FILE.npz [--quick] [--cold]
     .venv/bin/python tools/lockstep_fingerprint.py compare OLD.npz NEW.npz
 
+``save`` also keeps each row's count of the arm's lockstep timeouts (a command later than
+the arm waited: 0 expected) and prints it. ``--cold`` runs with an empty numba cache (a new
+temporary ``NUMBA_CACHE_DIR``, removed after), as a fresh clone does: everything compiles
+in this process, and the rows must still be those of a warm run.
+
 ``compare`` prints, per row, the number of periods and the largest difference of q, q_ref
-[rad] and of the command [N m], and exits 1 if a row's q differs by more than 1e-9 rad
-(the docs' "the same": docs/RESULTS.md, "Closed loop, per joint").
+[rad] and of the command [N m] (and the rows' timeouts where either has some), and exits 1
+if a row's q differs by more than 1e-9 rad (the docs' "the same": docs/RESULTS.md, "Closed
+loop, per joint").
 """
 
 from __future__ import annotations
@@ -42,10 +48,12 @@ def save(path: str, quick: bool) -> int:
             c.update(identified_params(c, tmp))
         if c.get('consistent'):
             c.update(consistent_params(tmp))
-        rec, _, _ = run_case(c.get('arm'), c.get('servo'), c.get('dynamics'))
+        rec, stats, _ = run_case(c.get('arm'), c.get('servo'), c.get('dynamics'))
         for key in ('t', 'q', 'q_ref', 'command'):
             out[f'{k:02d}|{c["name"]}|{key}'] = rec[key]
-        print(f'  {c["name"]}: {len(rec["t"])} periods', flush=True)
+        out[f'{k:02d}|{c["name"]}|timeouts'] = np.array(stats['lockstep_timeouts'])
+        print(f'  {c["name"]}: {len(rec["t"])} periods, {stats["lockstep_timeouts"]} lockstep '
+              'timeouts', flush=True)  # fmt: skip
     np.savez_compressed(path, **out)
     print(f'wrote {path}')
     return 0
@@ -77,8 +85,11 @@ def compare(old: str, new: str) -> int:
         dr = np.abs(a[f'{ka}|q_ref'][-n:] - b[f'{kb}|q_ref'][-n:]).max()
         dc = np.abs(a[f'{ka}|command'][-n:] - b[f'{kb}|command'][-n:]).max()
         worst = max(worst, dq)
+        ta, tb = (int(f[f'{k}|timeouts']) if f'{k}|timeouts' in f.files else None
+                  for f, k in ((a, ka), (b, kb)))  # fmt: skip
+        timeouts = f', lockstep timeouts {ta} vs {tb}' if ta or tb else ''
         print(f'{name}: {n} periods{shift}, max |dq| {dq:.3g} rad, |dq_ref| {dr:.3g} rad, '
-              f'|dcommand| {dc:.3g} N m')  # fmt: skip
+              f'|dcommand| {dc:.3g} N m{timeouts}')  # fmt: skip
     for name in set(rb) - set(ra):
         print(f'{name}: new in {new}')
     print(f'largest |dq| {worst:.3g} rad')
@@ -91,12 +102,27 @@ def main(argv=None) -> int:
     s = sub.add_parser('save')
     s.add_argument('path')
     s.add_argument('--quick', action='store_true')
+    s.add_argument('--cold', action='store_true',
+                   help="an empty numba cache (a fresh clone's): everything compiles")
     c = sub.add_parser('compare')
     c.add_argument('old')
     c.add_argument('new')
     args = ap.parse_args(argv)
     if args.cmd == 'save':
-        return save(args.path, args.quick)
+        if not args.cold:
+            return save(args.path, args.quick)
+        import os
+        import shutil
+        import tempfile
+
+        if 'puma560_dynamics' in sys.modules:
+            raise RuntimeError('--cold: the models were imported before the cache was set')
+        cache = tempfile.mkdtemp(prefix='fingerprint_numba_')
+        os.environ['NUMBA_CACHE_DIR'] = cache  # read when puma560_dynamics is imported
+        try:
+            return save(args.path, args.quick)
+        finally:
+            shutil.rmtree(cache, ignore_errors=True)
     return compare(args.old, args.new)
 
 
