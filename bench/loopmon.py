@@ -329,7 +329,7 @@ def pinned_params(extra: dict | None = None) -> tuple[dict, tuple]:
         return extra, ()
     loop, rest = cpus[-1:], cpus[:-1]
     for node, where in (('arm_sim', loop), ('servo_node', loop), ('dynamics_node', rest)):
-        extra.setdefault(node, {}).setdefault('cpu_affinity', where)
+        extra.setdefault(node, {}).setdefault('cpu_affinity', list(where))  # no YAML aliases
     return extra, ('taskset', '-c', ','.join(map(str, rest)))
 
 
