@@ -350,7 +350,7 @@ def main(argv=None) -> int:
             now = time.monotonic() - t0
             if now >= next_rss:
                 for name, p in procs.items():  # one series per dynamics_node incarnation
-                    key = name if name == 'container' else f'{name}#{restarts}'
+                    key = f'{name}#{restarts}' if name == 'dynamics_node' else name
                     rss[key].append((round(now, 1), rss_kb(p.pid)))
                     pids[key] = p.pid
                 planner = planning_process(procs['container'].pid)
@@ -400,7 +400,7 @@ def main(argv=None) -> int:
                           'verdict': verdict, 'payload_kg': payload[0]})  # fmt: skip
             k += 1
         for name, p in procs.items():
-            key = name if name == 'container' else f'{name}#{restarts}'
+            key = f'{name}#{restarts}' if name == 'dynamics_node' else name
             rss[key].append((round(time.monotonic() - t0, 1), rss_kb(p.pid)))
         planner = planning_process(procs['container'].pid)
         if planner is not None:

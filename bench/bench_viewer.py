@@ -102,6 +102,14 @@ def browser_main(url: str) -> int:
     stop = []
     signal.signal(signal.SIGINT, lambda *a: stop.append(1))
     signal.signal(signal.SIGTERM, lambda *a: stop.append(1))
+    from urllib.parse import urlparse
+
+    where = urlparse(url)
+    while not stop:  # the page's server may still be starting (a soak starts both at once)
+        with socket.socket() as s:
+            if s.connect_ex((where.hostname, where.port or 80)) == 0:
+                break
+        time.sleep(0.2)
     d = _chromium()
     try:
         marks = page_seconds(d, url, stop)
