@@ -21,11 +21,14 @@ that, until the end:
   the announcement, and every goal it did not reach came under such a payload);
 - kills dynamics_node (SIGKILL, as a crash) and starts it again every ``--restart-every``
   minutes (0: never): the servo evaluates locally meanwhile and takes the new node's terms;
-- ``--attach`` (default ``recorder viewer browser``): the recorder (``record``, the
-  demo's topics into an MCAP file beside the report), the live viewer (``viewer``) and a
-  headless Chromium showing the viewer's page (bench_viewer.py's browser: Debian's
-  chromium, software WebGL; left out with a note when it is not installed), for the whole
-  run, their RSS sampled with the rest; ``--attach`` with nothing: none of them;
+- ``--attach`` (default ``recorder viewer``): the recorder (``record``, the demo's topics
+  into an MCAP file beside the report) and the live viewer (``viewer``) for the whole run,
+  their RSS sampled with the rest; ``browser`` adds a headless Chromium on the viewer's page
+  (bench_viewer.py's browser: Debian's chromium, software WebGL; left out with a note when
+  it is not installed). On this 2-core machine the browser shares the CPU that is not the
+  loop's with dynamics_node, the recorder, the viewer and this client, and its page did not
+  finish loading within 300 s there, so it is not in the default. ``--attach`` with
+  nothing: none of them;
 - pins the container alone on the last CPU and everything else on the others, as
   ``make demo`` does (``--no-pin``: not pinned);
 - samples every ``--rss-every`` s (default 10) the RSS (VmRSS of /proc/<pid>/status) of
@@ -159,8 +162,8 @@ def main(argv=None) -> int:
                     help='[s] the next goal S s after the last, reached or not (0: once reached)')
     ap.add_argument('--send-goal', action='store_true',
                     help='joint goals by the send_goal console script, one process each')
-    ap.add_argument('--attach', nargs='*', choices=ATTACHABLE, default=list(ATTACHABLE),
-                    help='processes attached for the whole run (default: all three)')
+    ap.add_argument('--attach', nargs='*', choices=ATTACHABLE, default=['recorder', 'viewer'],
+                    help='processes attached for the whole run (default: recorder viewer)')
     ap.add_argument('--no-pin', action='store_true', help="don't pin (the demo pins)")
     ap.add_argument('--against', type=Path, default=None, metavar='SOAK.json',
                     help="a 1-minute run's report: print the ratio of the servo rates")

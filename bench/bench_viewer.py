@@ -93,6 +93,8 @@ def page_seconds(d, url: str, stop=()) -> dict[str, float]:
         if 'arm' in marks:
             return {k: v / 1e3 for k, v in marks.items()}
         time.sleep(0.05)
+    if stop:  # asked to end before the page showed the arm
+        return {}
     raise RuntimeError(f'{url}: the arm was not shown within {PAGE_TIMEOUT_S:g} s')
 
 
@@ -113,6 +115,9 @@ def browser_main(url: str) -> int:
     d = _chromium()
     try:
         marks = page_seconds(d, url, stop)
+        if not marks:
+            print(f'ended before the page showed the arm ({url})', flush=True)
+            return 0
         print(f'READY page {marks["arm"]:.3f} s canvas {marks.get("canvas", float("nan")):.3f} s',
               flush=True)  # fmt: skip
         while not stop:
