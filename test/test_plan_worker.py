@@ -183,6 +183,18 @@ def make_core(**config):
     return core, logs
 
 
+def plan_in_thread(core):
+    """The request the core holds, planned by a planning thread: (the thread, the ready plan
+    it offers), waited for up to 30 s."""
+    th = threading.Thread(target=core.plan_next, args=(30.0,), daemon=True)
+    th.start()
+    deadline = time.monotonic() + 30.0
+    while core.handover.ready is None:
+        assert time.monotonic() < deadline, 'no plan within 30 s'
+        time.sleep(0.001)
+    return th, core.handover.ready
+
+
 def run_target(core, t0: float):
     """A target handed over at t0, planned by a planning thread, swapped in; the plan."""
     for k in range(5):
@@ -190,13 +202,7 @@ def run_target(core, t0: float):
         core.step()
     p = target((0.0, 0.0, -0.05), (0.0, 0.0, 0.0))
     assert core.accept_pose(p.position, p.orientation)
-    th = threading.Thread(target=core.plan_next, args=(30.0,), daemon=True)
-    th.start()
-    deadline = time.monotonic() + 30.0
-    while core.handover.ready is None:
-        assert time.monotonic() < deadline, 'no plan within 30 s'
-        time.sleep(0.001)
-    ready = core.handover.ready
+    th, ready = plan_in_thread(core)
     assert core.accept_state_values(Q0.copy(), np.zeros(6), round(ready.t_swap * 1e9))
     core.step()
     th.join(30.0)
@@ -330,13 +336,7 @@ def run_chain(core, targets, evict_at: int | None = None):
                 core.worker.plan(core.planner, target((0.0, 0.0, dz), (0.0, 0.0, 0.0)), 1.0,
                                  rest(), Q0)  # fmt: skip
         assert core.accept_pose(tgt.position, tgt.orientation)
-        th = threading.Thread(target=core.plan_next, args=(30.0,), daemon=True)
-        th.start()
-        deadline = time.monotonic() + 30.0
-        while core.handover.ready is None:
-            assert time.monotonic() < deadline, 'no plan within 30 s'
-            time.sleep(0.001)
-        ready = core.handover.ready
+        th, ready = plan_in_thread(core)
         ns = math.ceil(ready.t_swap * 1e9) + 1  # a stamp at or after t_swap, in ns
         t = ns * 1e-9
         assert core.accept_state_values(measured(core.traj, t), np.zeros(6), ns)
