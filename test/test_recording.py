@@ -12,6 +12,7 @@ witness's message serialized. Everything is exact: CDR is lossless.
 
 import os
 import signal
+import struct
 import subprocess
 import sys
 import threading
@@ -22,6 +23,7 @@ import numpy as np
 import pytest
 import rclpy
 import yaml
+import zstandard
 from geometry_msgs.msg import Inertia, PoseStamped
 from mcap.reader import make_reader
 from mcap.writer import Writer as McapWriter
@@ -288,23 +290,59 @@ def test_truncated_file_is_a_clear_error(run, tmp_path, keep):
         assert str(bad) in str(exc.value)
 
 
+def _chunk_records(data: bytes, start: int) -> tuple[int, bytes]:
+    """The offset of a Chunk record's compressed records and their decompressed bytes, read
+    by the MCAP spec's layout (opcode, length, start and end time, uncompressed size, CRC,
+    compression string, records length), with zstandard itself, not through the reader."""
+    size, = struct.unpack_from('<Q', data, start + 25)
+    n_comp, = struct.unpack_from('<I', data, start + 37)
+    compression = data[start + 41:start + 41 + n_comp]
+    assert compression == b'zstd', compression  # the recorder's default
+    n_records, = struct.unpack_from('<Q', data, start + 41 + n_comp)
+    at = start + 49 + n_comp
+    try:
+        out = zstandard.ZstdDecompressor().decompress(data[at:at + n_records],
+                                                      max_output_size=size)
+    except zstandard.ZstdError:
+        out = b''
+    return at, out
+
+
 def test_corrupted_chunks_are_a_clear_error(run, tmp_path):
+    """A flipped byte in a chunk's compressed records is an error whenever it changes what
+    the chunk holds (or makes it undecodable). zstd can decode a flipped byte of an entropy
+    table to the very same records; then the file is intact and reads as the original."""
     with open(run['path'], 'rb') as f:
         chunks = make_reader(f).get_summary().chunk_indexes
     data = run['path'].read_bytes()
+    original = read_recording(run['path'])
     rng = np.random.default_rng(11)
-    for k in range(8):
+    changed = 0
+    for k in range(12):
         ci = chunks[k % len(chunks)]
-        # Inside the chunk's compressed records (past its 8 + 8 + 8 + 4 + 4 + ... header).
-        pos = int(rng.integers(ci.chunk_start_offset + 64,
-                               ci.chunk_start_offset + ci.chunk_length))  # fmt: skip
+        at, records = _chunk_records(data, ci.chunk_start_offset)
+        pos = int(rng.integers(at, ci.chunk_start_offset + ci.chunk_length))
         bad = bytearray(data)
         bad[pos] ^= 0xFF
         path = tmp_path / f'corrupt{k}.mcap'
         path.write_bytes(bytes(bad))
-        with pytest.raises(ValueError, match='corrupted') as exc:
-            read_recording(path)
-        assert str(path) in str(exc.value)
+        if _chunk_records(bytes(bad), ci.chunk_start_offset)[1] != records:
+            changed += 1
+            with pytest.raises(ValueError, match='corrupted') as exc:
+                read_recording(path)
+            assert str(path) in str(exc.value)
+        else:
+            same = read_recording(path)
+            assert {t: len(r.messages) for t, r in same.items()} == \
+                {t: len(r.messages) for t, r in original.items()}
+    assert changed >= 8, changed  # the flips are mostly real damage
+    # The chunk's own CRC damaged: the records are intact, the check must still fail.
+    bad = bytearray(data)
+    bad[chunks[0].chunk_start_offset + 33] ^= 0x01
+    path = tmp_path / 'bad_crc.mcap'
+    path.write_bytes(bytes(bad))
+    with pytest.raises(ValueError, match='corrupted'):
+        read_recording(path)
 
 
 def test_not_a_recording(tmp_path):
