@@ -408,6 +408,20 @@ def test_cpu_lists_and_the_decision_to_move():
         leave_parent_cpus({0, 1}, lambda pid: {1}, broken)
 
 
+def test_a_refused_idle_policy_falls_back_to_the_nicest_niceness():
+    """Where SCHED_IDLE is refused the child still steps aside (in a child process here:
+    niceness cannot be raised back)."""
+    code = ('import errno, os\n'
+            'from puma560_control.servo.plan_worker import run_in_background\n'
+            'def refuse():\n'
+            '    raise PermissionError(errno.EPERM, "not here")\n'
+            'print(run_in_background(refuse)); print(os.nice(0))\n')
+    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                         timeout=60, check=True).stdout.splitlines()  # fmt: skip
+    assert out == ['at nice 19 (SCHED_IDLE refused: PermissionError: [Errno 1] not here)',
+                   '19']
+
+
 def test_the_process_leaves_the_cpu_its_parent_is_pinned_to():
     """A parent pinned to one CPU (as make demo pins the servo's process): the child runs
     on the others, and says so; an unpinned parent's child stays where it is."""
@@ -425,11 +439,14 @@ def test_the_process_leaves_the_cpu_its_parent_is_pinned_to():
         for w in workers:
             w.plan(CartesianPlanner(KIN), target(), 0.0, rest(), Q0)  # reads where it runs
         pinned, free = workers
+        idle = ', at SCHED_IDLE (the loop preempts it)'
         assert os.sched_getaffinity(pinned.pid) == cpus - {loop_cpu}
         assert pinned.where == (f'on CPUs {sorted(cpus - {loop_cpu})}, moved off the CPUs '
-                                f'[{loop_cpu}] it inherited')  # fmt: skip
+                                f'[{loop_cpu}] it inherited{idle}')  # fmt: skip
         assert os.sched_getaffinity(free.pid) == cpus
-        assert free.where == f'on CPUs {sorted(cpus)}, as its parent'
+        assert free.where == f'on CPUs {sorted(cpus)}, as its parent{idle}'
+        for w in workers:  # the loop preempts it, wherever it runs
+            assert os.sched_getscheduler(w.pid) == os.SCHED_IDLE
     finally:
         os.sched_setaffinity(0, mine)
         for w in workers:

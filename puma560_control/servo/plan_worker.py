@@ -41,8 +41,15 @@ Its CPUs. The child inherits the affinity of the thread that started it; the dem
 servo's whole process (the 1 kHz loop) to one CPU, where the child's planning would compete
 with the loop. So the child's first act (before its imports, ~1.3 s of CPU) is
 :func:`leave_parent_cpus`: if it inherited a strict subset of the machine's CPUs it moves
-to the others; its first message says where it runs (:attr:`PlanWorker.where`, in the
-servo's start line). No ROS.
+to the others. Then it lowers its own priority to SCHED_IDLE (:func:`run_in_background`):
+on a CPU the loop shares with it, the loop preempts it the moment its period is due, where a
+planner at the normal priority held the CPU for up to its ~3 ms plan (measured: the largest
+command gap after a streamed target, container layout, 2.2 ms at the normal priority
+against 1.7 ms idle, the joint mode's 1.2 ms; ``bench/bench_cartesian_rate.py``). An idle
+process still gets a small share of a CPU that normal work keeps busy (the kernel's weight
+3 against 1024), so a plan is late there, never lost: the servo plans it again with a longer
+lead. Its first message says where and how it runs (:attr:`PlanWorker.where`, in the servo's
+start line). No ROS.
 """
 
 from __future__ import annotations
@@ -66,7 +73,7 @@ if TYPE_CHECKING:  # imported by the child only once it left its parent's CPUs (
     from puma560_control.servo.cartesian_trajectory import CartesianPlanner, CartesianTrajectory
 
 __all__ = ['PlanWorker', 'PlanWorkerLost', 'KEPT_PLANS', 'cpu_list', 'machine_cpus',
-           'leave_parent_cpus']  # fmt: skip
+           'leave_parent_cpus', 'run_in_background']  # fmt: skip
 
 _CLOSE_S = 5.0  # [s] for the child to end after the pipe is closed, before it is killed
 # The child's copies of its newest plans. More than one: the active reference is not always
@@ -123,6 +130,21 @@ def leave_parent_cpus(machine: set[int],
         return (f'on CPUs {sorted(inherited)}, as its parent: not moved to {sorted(others)} '
                 f'({type(exc).__name__}: {exc})')  # fmt: skip
     return f'on CPUs {sorted(get(0))}, moved off the CPUs {sorted(inherited)} it inherited'
+
+
+def run_in_background(set_policy: Callable[[], None] | None = None) -> str:
+    """Lower this process to SCHED_IDLE (module docstring: the loop preempts it); where the
+    policy is refused (no SCHED_IDLE on this system) the nicest niceness instead. Returns
+    how it runs, for the parent's start line."""
+    if set_policy is None:
+        def set_policy():
+            os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
+    try:
+        set_policy()
+        return 'at SCHED_IDLE (the loop preempts it)'
+    except (OSError, AttributeError) as exc:  # AttributeError: no os.SCHED_IDLE here
+        os.nice(19 - os.nice(0))
+        return f'at nice {os.nice(0)} (SCHED_IDLE refused: {type(exc).__name__}: {exc})'
 
 
 # -- the child ---------------------------------------------------------------------------
@@ -344,14 +366,14 @@ class PlanWorker:
 
 def main(argv: list[str] | None = None) -> int:
     """The child's entry: ``python -m puma560_control.servo.plan_worker FD``. It leaves its
-    parent's CPUs before anything else (:func:`leave_parent_cpus`), says where it runs,
-    then serves."""
+    parent's CPUs before anything else (:func:`leave_parent_cpus`), lowers its priority
+    (:func:`run_in_background`), says where and how it runs, then serves."""
     args = sys.argv[1:] if argv is None else argv
     if len(args) != 1 or not args[0].isdigit():
         print('usage: python -m puma560_control.servo.plan_worker FD (started by '
               'PlanWorker, not by hand)', file=sys.stderr)  # fmt: skip
         return 2
-    where = leave_parent_cpus(machine_cpus())
+    where = f'{leave_parent_cpus(machine_cpus())}, {run_in_background()}'
     conn = Connection(int(args[0]))
     try:
         conn.send(('started', where))
