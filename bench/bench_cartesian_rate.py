@@ -213,19 +213,23 @@ def main(argv=None) -> int:
                     on_window=lambda phase, ends=ends: ends.setdefault(phase, time.monotonic()))
                 o = analyse_observer(json.loads(obs_out.read_text()), ends['end'])
                 o.update(servo_rate_hz=m['servo_rate_hz'], servo_missed=m['servo_missed'],
-                         cpu_loop_pct=m['cpu_loop_pct'], others_pct=m['others_pct'])
+                         cpu_loop_pct=m['cpu_loop_pct'], others_pct=m['others_pct'],
+                         cpu_busy_pct=m['cpu_busy_pct'])
                 runs.setdefault((layout, mode), []).append(o)
                 print(f'  [{loopmon.SHORT[layout]}, {mode}] observed {o["rate_hz"]:.1f} Hz; '
                       f'largest gap within 20 ms of a target: median {o["gap_median_ms"]:.2f} '
                       f'ms, max {o["gap_max_ms"]:.2f} ms (between targets: median '
                       f'{o["between_median_ms"]:.2f} ms); servo {m["servo_rate_hz"]:.1f} Hz, '
-                      f'others {m["others_pct"]:.0f} %', flush=True)  # fmt: skip
+                      f'others {m["others_pct"]:.0f} %, CPUs busy '
+                      + '/'.join(f'{v:.0f}' for v in m['cpu_busy_pct'].values()) + ' %',
+                      flush=True)  # fmt: skip
     table = {}
     print('\nlayout | joint Hz | Cartesian Hz | ratio | gap after target (joint / Cartesian, '
           'median, max) [ms] | timer floor p99 [ms]')
     for layout in layouts:
         med = {mode: {k: float(np.nanmedian([r[k] for r in runs[(layout, mode)]]))
-                      for k in runs[(layout, mode)][0]} for mode in MODES}  # fmt: skip
+                      for k, v in runs[(layout, mode)][0].items()
+                      if isinstance(v, int | float)} for mode in MODES}  # fmt: skip
         ratio = med['cartesian']['rate_hz'] / med['joint']['rate_hz']
         table[loopmon.SHORT[layout]] = {'median': med, 'ratio': ratio,
                                         'runs': {m: runs[(layout, m)] for m in MODES}}

@@ -439,14 +439,21 @@ def test_the_process_leaves_the_cpu_its_parent_is_pinned_to():
         for w in workers:
             w.plan(CartesianPlanner(KIN), target(), 0.0, rest(), Q0)  # reads where it runs
         pinned, free = workers
-        idle = ', at SCHED_IDLE (the loop preempts it)'
         assert os.sched_getaffinity(pinned.pid) == cpus - {loop_cpu}
         assert pinned.where == (f'on CPUs {sorted(cpus - {loop_cpu})}, moved off the CPUs '
-                                f'[{loop_cpu}] it inherited{idle}')  # fmt: skip
+                                f'[{loop_cpu}] it inherited, at the normal priority (no loop '
+                                'on its CPUs)')  # fmt: skip
         assert os.sched_getaffinity(free.pid) == cpus
-        assert free.where == f'on CPUs {sorted(cpus)}, as its parent{idle}'
-        for w in workers:  # the loop preempts it, wherever it runs
-            assert os.sched_getscheduler(w.pid) == os.SCHED_IDLE
+        assert free.where == (f"on CPUs {sorted(cpus)}, as its parent, at SCHED_IDLE from its "
+                              "first plan on (it shares the loop's CPUs: the loop preempts "
+                              "it)")  # fmt: skip
+        # sharing the loop's CPUs it steps aside once its first plan is answered (the
+        # policy is set right after that answer is sent); off them it keeps the normal one
+        deadline = time.monotonic() + 10.0
+        while os.sched_getscheduler(free.pid) != os.SCHED_IDLE and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert os.sched_getscheduler(free.pid) == os.SCHED_IDLE
+        assert os.sched_getscheduler(pinned.pid) == os.SCHED_OTHER
     finally:
         os.sched_setaffinity(0, mine)
         for w in workers:

@@ -41,15 +41,22 @@ Its CPUs. The child inherits the affinity of the thread that started it; the dem
 servo's whole process (the 1 kHz loop) to one CPU, where the child's planning would compete
 with the loop. So the child's first act (before its imports, ~1.3 s of CPU) is
 :func:`leave_parent_cpus`: if it inherited a strict subset of the machine's CPUs it moves
-to the others. Then it lowers its own priority to SCHED_IDLE (:func:`run_in_background`):
-on a CPU the loop shares with it, the loop preempts it the moment its period is due, where a
-planner at the normal priority held the CPU for up to its ~3 ms plan (measured: the largest
-command gap after a streamed target, container layout, 2.2 ms at the normal priority
-against 1.7 ms idle, the joint mode's 1.2 ms; ``bench/bench_cartesian_rate.py``). An idle
-process still gets a small share of a CPU that normal work keeps busy (the kernel's weight
-3 against 1024), so a plan is late there, never lost: the servo plans it again with a longer
-lead. Its first message says where and how it runs (:attr:`PlanWorker.where`, in the servo's
-start line). No ROS.
+to the others.
+
+Its priority. Where it still shares a CPU with the loop (an unpinned servo: the kernel may
+put the planner on the loop's CPU), it lowers itself to SCHED_IDLE (:func:`run_in_background`)
+once it answered its first plan (the servo's warm-up: its imports and compiled code at the
+normal priority, a second of CPU that an idle process on a busy machine could take minutes
+over). The loop then preempts it the moment its period is due, where a planner at the
+normal priority held the CPU for up to its ~3 ms plan (measured: the largest command gap
+after a streamed target, container layout, 2.2 ms at the normal priority against 1.7 ms
+idle, the joint mode's 1.2 ms; ``bench/bench_cartesian_rate.py``). An idle process still
+gets a small share of a CPU that normal work keeps busy (the kernel's weight 3 against
+1024), so there a plan comes late and is planned again with a longer lead. Moved off a
+pinned loop's CPUs it keeps the normal priority: it competes with no loop there, and
+idle on a CPU that the rest of the machine saturates (the demo's CPU 0, with dynamics_node
+and every other process) it would wait seconds for a plan. Its first message says where
+and how it runs (:attr:`PlanWorker.where`, in the servo's start line). No ROS.
 """
 
 from __future__ import annotations
@@ -135,7 +142,7 @@ def leave_parent_cpus(machine: set[int],
 def run_in_background(set_policy: Callable[[], None] | None = None) -> str:
     """Lower this process to SCHED_IDLE (module docstring: the loop preempts it); where the
     policy is refused (no SCHED_IDLE on this system) the nicest niceness instead. Returns
-    how it runs, for the parent's start line."""
+    how it runs."""
     if set_policy is None:
         def set_policy():
             os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
@@ -145,6 +152,14 @@ def run_in_background(set_policy: Callable[[], None] | None = None) -> str:
     except (OSError, AttributeError) as exc:  # AttributeError: no os.SCHED_IDLE here
         os.nice(19 - os.nice(0))
         return f'at nice {os.nice(0)} (SCHED_IDLE refused: {type(exc).__name__}: {exc})'
+
+
+def _lower_priority() -> None:
+    """The child's priority after its first plan (module docstring); a fallback is said on
+    its stderr (the servo's log), there being no message for it."""
+    how = run_in_background()
+    if not how.startswith('at SCHED_IDLE'):
+        print(f'planning process: {how}', file=sys.stderr, flush=True)
 
 
 # -- the child ---------------------------------------------------------------------------
@@ -199,12 +214,13 @@ class _Child:
             return ('error', f'{type(exc).__name__}: {exc}')
 
 
-def serve(conn) -> None:
+def serve(conn, after_first: Callable[[], None] | None = None) -> None:
     """The child's loop: ('planner', token, planner) keeps a planner; ('plan', token,
     target, start_time, start, q_start) and ('plan_from', token, target, start_time, q,
     id) answer ('ok', (PathPlan, id, None or (start, q_start))), ('unknown', id) (no copy
     of that reference), ('rejected', PoseRejected) or ('invalid', message) (a ValueError of
-    the arguments); ('close',) or the end of the pipe ends it."""
+    the arguments); ('close',) or the end of the pipe ends it. ``after_first`` is called once
+    the first answer was sent (:func:`main`: the priority, after the warm-up)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     child = _Child()
     while True:
@@ -221,6 +237,9 @@ def serve(conn) -> None:
             conn.send(answer)
         except (EOFError, OSError):
             return
+        if after_first is not None:
+            after_first()
+            after_first = None
 
 
 # -- the parent's end --------------------------------------------------------------------
@@ -366,18 +385,26 @@ class PlanWorker:
 
 def main(argv: list[str] | None = None) -> int:
     """The child's entry: ``python -m puma560_control.servo.plan_worker FD``. It leaves its
-    parent's CPUs before anything else (:func:`leave_parent_cpus`), lowers its priority
-    (:func:`run_in_background`), says where and how it runs, then serves."""
+    parent's CPUs before anything else (:func:`leave_parent_cpus`), says where and how it
+    runs, then serves; sharing the loop's CPUs, it lowers its priority after its first plan
+    (module docstring)."""
     args = sys.argv[1:] if argv is None else argv
     if len(args) != 1 or not args[0].isdigit():
         print('usage: python -m puma560_control.servo.plan_worker FD (started by '
               'PlanWorker, not by hand)', file=sys.stderr)  # fmt: skip
         return 2
-    where = f'{leave_parent_cpus(machine_cpus())}, {run_in_background()}'
+    inherited = os.sched_getaffinity(0)
+    where = leave_parent_cpus(machine_cpus())
+    shares = bool(os.sched_getaffinity(0) & inherited)  # not moved off a pinned loop's CPUs
+    if shares:
+        where += (", at SCHED_IDLE from its first plan on (it shares the loop's CPUs: the "
+                  'loop preempts it)')  # fmt: skip
+    else:
+        where += ', at the normal priority (no loop on its CPUs)'
     conn = Connection(int(args[0]))
     try:
         conn.send(('started', where))
-        serve(conn)
+        serve(conn, after_first=_lower_priority if shares else None)
     except (EOFError, OSError):  # the parent went away before the first message
         pass
     finally:
