@@ -29,6 +29,7 @@ from puma560_control.servo.cartesian_trajectory import (
     joint_to_cartesian,
     validate_pose,
 )
+from puma560_control.servo.plan_handover import PlanHandover
 from puma560_control.servo.plan_worker import (
     KEPT_PLANS,
     PlanWorker,
@@ -203,7 +204,8 @@ def run_target(core, t0: float):
     p = target((0.0, 0.0, -0.05), (0.0, 0.0, 0.0))
     assert core.accept_pose(p.position, p.orientation)
     th, ready = plan_in_thread(core)
-    assert core.accept_state_values(Q0.copy(), np.zeros(6), round(ready.t_swap * 1e9))
+    ns = math.ceil(ready.t_swap * 1e9) + 1  # at or after t_swap (a rounded one can be before)
+    assert core.accept_state_values(Q0.copy(), np.zeros(6), ns)
     core.step()
     th.join(30.0)
     return ready
@@ -223,6 +225,57 @@ def test_the_core_plans_targets_in_its_process_and_falls_back_when_it_dies():
         assert any(lv == 'error' and 'planning thread from now on' in m for lv, m in logs)
     finally:
         core.close_worker()
+
+
+def test_the_planning_thread_runs_its_python_in_the_loops_idle_time():
+    """With a planning process, the planning thread's Python (the request sent, the answer
+    decoded, a log line) waits for the end of a period (ServoCore.after_period): each
+    target takes its windows from the periods when they run, and, when none run, waits no
+    longer than the timeout for each (the plan still comes)."""
+    core, _ = make_core()
+    stop = threading.Event()
+
+    def periods():  # the period's thread's ends, every millisecond
+        while not stop.is_set():
+            time.sleep(0.001)
+            core.after_period()
+
+    loop = threading.Thread(target=periods, daemon=True)
+    try:
+        assert core.start_worker()
+        h = core.handover
+        ready = run_target(core, 0.0)  # no periods end: every window times out
+        assert core.traj is ready.traj
+        assert h.windows == 0 and h.window_timeouts >= 2, (h.windows, h.window_timeouts)
+        timeouts = h.window_timeouts
+        loop.start()
+        for k in range(3):
+            ready = run_target(core, 1.0 + k)
+            assert core.traj is ready.traj
+        assert h.windows >= 6 and h.window_timeouts == timeouts, (h.windows,
+                                                                  h.window_timeouts)
+    finally:
+        stop.set()
+        if loop.is_alive():
+            loop.join(5.0)
+        core.close_worker()
+
+
+def test_a_window_is_the_next_period_end():
+    """await_window waits for a period that ends after it was asked for (a window opened
+    before does not count), and close() ends the wait."""
+    h = PlanHandover()
+    h.after_period()  # none waits: nothing is kept for later
+    t0 = time.perf_counter()
+    assert not h.await_window(0.05)
+    assert time.perf_counter() - t0 >= 0.05
+    threading.Timer(0.02, h.after_period).start()
+    t0 = time.perf_counter()
+    assert h.await_window(5.0)
+    assert 0.015 < time.perf_counter() - t0 < 4.0
+    threading.Timer(0.02, h.close).start()
+    assert not h.await_window(5.0)
+    assert (h.windows, h.window_timeouts) == (1, 2)
 
 
 # -- the start of a target computed in the planning process ------------------------------

@@ -441,6 +441,7 @@ class ServoNode(Node):
         command = self.core.step()
         if command is None:
             self.loop.reset_gap()
+            self.core.after_period()
             return None
         self._publish_command(command)
         self.loop.extra('command', time.perf_counter() - start)
@@ -472,6 +473,7 @@ class ServoNode(Node):
         if core.plan_seq != self._plan_published:
             self._publish_plan()
         self.loop.tick(start, time.perf_counter())  # the period's work, observation included
+        self.core.after_period()  # the planning thread's window (PlanHandover.await_window)
         return command
 
     def _publish_observation(self, e: np.ndarray, command: np.ndarray) -> None:

@@ -9,6 +9,8 @@ that plans targets and long joint goals and the thread that runs the periods. No
     handover.ready                    # the period's thread: a plan waiting for its period
     handover.cancel()                 # the period's thread: a hold (or a reference taken at
                                       # once): nothing pending may swap in after it
+    handover.after_period()           # the period's thread, each period's end: the window
+    handover.await_window(timeout)    # ... the planning thread waits for before its Python
 
 A plan is made from the active reference's state at a future time t_swap (the latest
 state's stamp + the lead), so that it starts where the active reference will be then; the
@@ -26,6 +28,15 @@ plan starts from the reference that will be active at its t_swap.
 for its period too, and a plan in flight (being made now) carries the old epoch, so the
 period drops it when it is offered (:meth:`current`). A ``~/hold`` uses it, so that a
 target sent before the hold never starts after it.
+
+The windows between periods. The planning thread shares the interpreter lock with the
+periods: Python it runs while a period is due delays that period by as much (pickling a
+request and decoding its answer, the trajectory's rebuild: 0.4-0.8 ms per streamed target
+with a planning process). With :meth:`await_window` it runs those right after a period
+ended (:meth:`after_period`, called by the period's thread once its command is out), in
+the loop's idle time before the next one, instead of whenever the socket wakes it. A
+window that does not come within the timeout (no periods run: no states yet) is not waited
+for (``window_timeouts``).
 """
 
 from __future__ import annotations
@@ -63,7 +74,8 @@ class PlanHandover:
     """The slots between the two threads (module docstring). ``superseded``: requests
     replaced before they were planned; ``late``: plans re-made because they came late;
     ``cancelled``: requests and plans dropped by :meth:`cancel`; ``epoch``: the number of
-    cancels so far."""
+    cancels so far; ``windows`` / ``window_timeouts``: windows waited for and got / not got
+    (module docstring)."""
 
     def __init__(self):
         self._cond = threading.Condition()
@@ -76,6 +88,10 @@ class PlanHandover:
         self.cancelled = 0
         self.epoch = 0
         self.closed = False
+        self._window = threading.Event()
+        self._window_wanted = False  # read by the period's thread every period, unlocked
+        self.windows = 0
+        self.window_timeouts = 0
 
     def submit(self, kind: str, item) -> int:
         """A new request (the newest wins over one not yet taken); its seq."""
@@ -150,8 +166,30 @@ class PlanHandover:
         return any(r is not None and r.kind == 'pose' and r.epoch == self.epoch
                    for r in (self.pending, self.in_flight))  # fmt: skip
 
+    def after_period(self) -> None:
+        """The period's thread, at the end of every period (its command out): open the
+        window a planning thread waits for; an attribute read when none waits."""
+        if self._window_wanted:
+            self._window_wanted = False
+            self._window.set()
+
+    def await_window(self, timeout: float) -> bool:
+        """The planning thread: wait until the next period ended (True), or ``timeout``
+        [s] passed or the hand-over was closed (False; module docstring)."""
+        self._window.clear()
+        self._window_wanted = True
+        got = self._window.wait(timeout) and not self.closed
+        self._window_wanted = False
+        if got:
+            self.windows += 1
+        else:
+            self.window_timeouts += 1
+        return got
+
     def close(self) -> None:
-        """Wake and stop the planning thread (its take and wait_idle return)."""
+        """Wake and stop the planning thread (its take, wait_idle and await_window
+        return)."""
         with self._cond:
             self.closed = True
             self._cond.notify_all()
+        self._window.set()

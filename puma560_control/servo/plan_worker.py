@@ -277,6 +277,9 @@ class PlanWorker:
         self.unknown = 0
         self.wait_s = 0.0
         self.where: str | None = None
+        # called after an answer's bytes arrived, before they are decoded (the servo: wait
+        # for the end of a period, ServoCore._window); None: decoded at once
+        self.before_decode: Callable[[], object] | None = None
 
     @property
     def pid(self) -> int | None:
@@ -346,6 +349,8 @@ class PlanWorker:
             t = time.perf_counter()
             data = self._conn.recv_bytes()  # waits without the interpreter lock
             self.wait_s += time.perf_counter() - t
+            if self.before_decode is not None:
+                self.before_decode()
             kind, value = pickle.loads(data)  # what Connection.recv does, timed apart
             if kind != 'started':
                 return kind, value

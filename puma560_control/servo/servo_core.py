@@ -139,6 +139,9 @@ __all__ = ['Log', 'ServoConfig', 'ServoCore', 'StepRecord', 'points_of', 'TRACKI
 
 TRACKING = ('operational', 'joint')  # how a Cartesian reference is followed
 PLANNING = ('inline', 'thread')  # where targets and long goals are planned
+# the longest wait of the planning thread for the end of a period before its Python
+# (PlanHandover.await_window): five periods at 1 kHz, well inside plan_lead_s [s]
+WINDOW_TIMEOUT_S = 0.005
 # a configuration far from every singularity, to compile the Cartesian period at start-up
 _WARM_Q = np.deg2rad([0.0, -30.0, 60.0, 0.0, 45.0, 0.0])
 
@@ -514,6 +517,7 @@ class ServoCore:
             return False
         pose = req.kind == 'pose'
         started = time.perf_counter()
+        self._window()
         try:
             base = self.reference.traj
             lead = max(self.plan_lead, 1.5 * self._plan_s) * 2.0 ** req.replans
@@ -527,15 +531,30 @@ class ServoCore:
         except ValueError as exc:
             self.stats['rejected_goals'] += 1
             self.stats['rejected_poses'] += int(pose)
+            self._window()  # a log line: ~0.5 ms of the lock
             self.rejections.reject('target_pose' if pose else 'goal', str(exc))
             h.finish()
             return True
         h.offer(ReadyPlan(req, traj, t_swap, base))
         if h.wait_idle() and self._swap_lines:
             lines, self._swap_lines = self._swap_lines, []
+            self._window()
             self.reference.emit(lines)
         h.finish()
         return True
+
+    def _window(self) -> None:
+        """With a planning process: wait for the end of a period before the planning
+        thread's next Python (:meth:`PlanHandover.await_window`), so that it runs in the
+        loop's idle time; in the thread alone the plan is milliseconds of Python, longer
+        than a window, so it is not waited for."""
+        if self.worker is not None:
+            self.handover.await_window(WINDOW_TIMEOUT_S)
+
+    def after_period(self) -> None:
+        """The end of a period (its command out; servo_node calls it): a planning thread
+        waiting for the loop's idle time may run now (:meth:`PlanHandover.after_period`)."""
+        self.handover.after_period()
 
     def _plan_pose(self, target, t_swap: float, q: np.ndarray) -> CartesianTrajectory:
         """A target's plan for the planning thread: its path checked in the planning process
@@ -579,6 +598,7 @@ class ServoCore:
             w.close()
             self.log.error(f'{exc}: planning targets in the planning thread')
             return False
+        w.before_decode = self._window  # its answer decoded in the loop's idle time
         self.worker = w
         self.log.info(f'planning process started (pid {w.pid}, {w.where})')
         return True
