@@ -23,8 +23,9 @@ Targets alternate between the two ways of starting a plan:
 
 Per target: ``wall`` = the plan's wall time in the planning thread (``ServoCore._plan_s``:
 from taking the request to its trajectory) minus the time it was blocked in the socket's
-read (``PlanWorker.wait_s``), i.e. the time it ran Python here, holding the interpreter
-lock (or waiting for it); ``cpu`` = the planning thread's CPU time over the same target (its
+read (``PlanWorker.wait_s``) and waiting for a period's end (``PlanHandover.window_s``: this
+thread calls ``ServoCore.after_period`` every 0.5 ms while it waits for the plan), i.e. the
+time it ran Python here, holding the interpreter lock (or waiting for it); ``cpu`` = the planning thread's CPU time over the same target (its
 thread CPU clock, from the submit to the offered plan: while blocked it uses none); ``recv``
 = the time blocked waiting for the child. Median and p99 over the targets of each kind
 (the first few, and the first from the joint reference, left out), with the machine's load
@@ -105,7 +106,7 @@ def run(n_per_mode: int, interval: float) -> dict:
             core.step()
             if mode == 'before':
                 core.traj.origin = None  # not asked: the start computed here, as before
-            wait0, from0 = w.wait_s, w.plans_from
+            wait0, from0, win0 = w.wait_s, w.plans_from, core.handover.window_s
             cpu0 = time.clock_gettime(clock)
             if not core.accept_pose(tgt.position, tgt.orientation):
                 raise SystemExit(f'target {k} refused: {core.rejections.last_reason}')
@@ -114,11 +115,13 @@ def run(n_per_mode: int, interval: float) -> dict:
                 if time.monotonic() > deadline:
                     raise SystemExit(f'target {k}: no plan within 30 s ({logs[-3:]})')
                 time.sleep(0.0005)
+                core.after_period()  # a period's end every 0.5 ms: the planner's windows
             cpu = time.clock_gettime(clock) - cpu0
             ready = core.handover.ready
             recv = w.wait_s - wait0
+            windows = core.handover.window_s - win0  # waiting for a period's end, no lock
             if k >= WARM:
-                rows[mode]['wall_us'].append(1e6 * (core._plan_s - recv))
+                rows[mode]['wall_us'].append(1e6 * (core._plan_s - recv - windows))
                 rows[mode]['cpu_us'].append(1e6 * cpu)
                 rows[mode]['recv_us'].append(1e6 * recv)
                 asked[mode] += w.plans_from - from0

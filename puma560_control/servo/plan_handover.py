@@ -42,6 +42,7 @@ for (``window_timeouts``).
 from __future__ import annotations
 
 import threading
+import time
 from typing import NamedTuple
 
 __all__ = ['PlanRequest', 'ReadyPlan', 'PlanHandover']
@@ -75,7 +76,7 @@ class PlanHandover:
     replaced before they were planned; ``late``: plans re-made because they came late;
     ``cancelled``: requests and plans dropped by :meth:`cancel`; ``epoch``: the number of
     cancels so far; ``windows`` / ``window_timeouts``: windows waited for and got / not got
-    (module docstring)."""
+    (module docstring), ``window_s`` [s] the time spent waiting for them, summed."""
 
     def __init__(self):
         self._cond = threading.Condition()
@@ -92,6 +93,7 @@ class PlanHandover:
         self._window_wanted = False  # read by the period's thread every period, unlocked
         self.windows = 0
         self.window_timeouts = 0
+        self.window_s = 0.0
 
     def submit(self, kind: str, item) -> int:
         """A new request (the newest wins over one not yet taken); its seq."""
@@ -176,10 +178,12 @@ class PlanHandover:
     def await_window(self, timeout: float) -> bool:
         """The planning thread: wait until the next period ended (True), or ``timeout``
         [s] passed or the hand-over was closed (False; module docstring)."""
+        t = time.perf_counter()
         self._window.clear()
         self._window_wanted = True
         got = self._window.wait(timeout) and not self.closed
         self._window_wanted = False
+        self.window_s += time.perf_counter() - t
         if got:
             self.windows += 1
         else:
