@@ -32,7 +32,7 @@ from mcap_ros2.writer import Writer as Ros2Writer
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.serialization import deserialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 from trajectory_msgs.msg import JointTrajectory
@@ -661,3 +661,98 @@ def test_declared_type_is_subscribed_before_any_publisher(run, tmp_path):
             R.Recorder(path, ['joint_states'], context=context, types=dict(R.DEFAULT_TYPES))
         finally:
             rclpy.try_shutdown(context=context)
+
+
+def _write_chunks(writer, n_chunks: int) -> None:
+    """Messages on three channels until ``n_chunks`` 64 kB chunks are written (deterministic
+    bytes: two writers given the same calls write the same file)."""
+    writer.start(profile='ros2', library='test')
+    schema = writer.register_schema('std_msgs/msg/String', 'ros2msg', b'string data')
+    channels = [writer.register_channel(f'/t{i}', 'cdr', schema, {}) for i in range(3)]
+    rng = np.random.default_rng(18)
+    payload = rng.integers(0, 256, 1500, dtype=np.uint8).tobytes()
+    k = 0
+    while writer._Writer__statistics.chunk_count < n_chunks:
+        k += 1
+        writer.add_message(channels[k % 3], k * 1000, payload[k % 500:], k * 1000, k)
+
+
+def test_chunk_indexes_are_spooled_byte_for_byte(tmp_path):
+    """The spooled chunk indexes give the file the library's Writer gives (so every reader
+    reads it as before), and every chunk is found through them."""
+    from io import BytesIO
+
+    from puma560_control.tools.record.mcap_sink import spool_chunk_indexes
+
+    files = []
+    for spooled in (False, True):
+        out = BytesIO()
+        w = McapWriter(out, chunk_size=64 * 1024)
+        spool = spool_chunk_indexes(w, tmp_path) if spooled else None
+        _write_chunks(w, 30)
+        w.finish()
+        if spool is not None:
+            assert spool.count == 30
+            spool.close()
+        files.append(out.getvalue())
+    assert files[0] == files[1]
+    summary = make_reader(BytesIO(files[1])).get_summary()
+    assert len(summary.chunk_indexes) == summary.statistics.chunk_count == 30
+
+
+def test_recorder_keeps_no_chunk_index_per_chunk(tmp_path, monkeypatch):
+    """Issue 18: the recorder's memory must not grow with the chunks written. mcap's Writer
+    keeps a ChunkIndex object per chunk (~0.9 kB each) until finish(); the sink spools them
+    to a file instead, so writing 40 chunks leaves no more ChunkIndex objects alive than
+    before. The recording then reads back whole, with our reader and with rosbags (16 kB
+    chunks: the same code path as the 1 MB ones, in fewer messages)."""
+    import gc
+
+    from mcap.records import ChunkIndex
+
+    from puma560_control.tools.record import mcap_sink
+    from puma560_control.tools.record.stats import TopicStats
+
+    class Sent:  # the two fields of a subscribed Topic that the sink uses
+        def __init__(self, channel: int):
+            self.channel, self.stats = channel, TopicStats('/joint_states')
+
+    def alive() -> int:
+        gc.collect()
+        return sum(isinstance(o, ChunkIndex) for o in gc.get_objects())
+
+    monkeypatch.setattr(mcap_sink, 'CHUNK_SIZE', 16 * 1024)
+    path = tmp_path / 'chunks.mcap'
+    sink = mcap_sink.McapSink(path, 'zstd', [])
+    sink.open()
+    assert sink.spool is not None, 'mcap no longer keeps its chunk indexes where 1.6.0 does'
+    name = TYPE_NAMES[JointState]
+    topic = Sent(sink.channel('/joint_states', name, message_definition(name), {}))
+    js = JointState(name=[f'j{i}' for i in range(6)])
+    rng = np.random.default_rng(18)
+    before, n = alive(), 0
+    while sink._writer._Writer__statistics.chunk_count < 40:  # the Writer's own count
+        for _ in range(200):
+            n += 1
+            js.position = rng.random(6).tolist()
+            js.header.stamp.sec, js.header.stamp.nanosec = divmod(n * 10**6, 10**9)
+            sink.put((topic, n * 10**6, n * 10**6, n, serialize_message(js)))
+        deadline = time.monotonic() + 20.0
+        while topic.stats.written < n:
+            assert time.monotonic() < deadline
+            time.sleep(0.01)
+    assert alive() - before <= 1
+    assert sink.spool.count >= 40
+    sink.close()
+    assert sink.errors == []
+    got = read_recording(path)['/joint_states'].messages
+    assert len(got) == n
+    np.testing.assert_array_equal(got[-1].position, js.position)
+    with open(path, 'rb') as f:
+        assert len(make_reader(f).get_summary().chunk_indexes) > 40
+    from rosbags.rosbag2 import Reader  # the independent reader: through the chunk index
+
+    with Reader(path) as bag:
+        raw = [data for _, _, data in bag.messages()]
+    assert len(raw) == n
+    np.testing.assert_array_equal(deserialize_message(raw[-1], JointState).position, js.position)

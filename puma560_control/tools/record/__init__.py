@@ -47,9 +47,9 @@ bytes; a writer thread writes the file, so the file's work is off the subscripti
 
 The package: :mod:`.topics` (the default topics and declared types), :mod:`.qos`
 (rosbag2's QoS rule and its metadata YAML), :mod:`.stats` (the counts and the summary
-table), :mod:`.mcap_sink` (the file and its writer thread), :mod:`.subscriptions`
-(discovery and the raw callbacks), :mod:`.recorder` (:class:`Recorder`, their
-composition), :mod:`.cli` (the command line).
+table), :mod:`.mcap_sink` (the file, its writer thread and its chunk indexes),
+:mod:`.subscriptions` (discovery and the raw callbacks), :mod:`.recorder`
+(:class:`Recorder`, their composition), :mod:`.cli` (the command line).
 """
 
 from puma560_control.tools.record.cli import main

@@ -2,26 +2,94 @@
 The MCAP file of a recording (:class:`McapSink`): the ROS 2 profile as rosbag2's MCAP
 storage writes it, schemas and channels registered as topics are subscribed, and a writer
 thread that takes the queued messages off the subscription path.
+
+The chunk indexes (:class:`ChunkIndexSpool`): mcap's Writer keeps a ChunkIndex object per
+chunk written until ``finish()`` puts them in the summary section, 925 B of Python heap
+each (a dataclass and a dict of the chunk's message-index offsets; tracemalloc, the demo's
+topic mix) and 1.7 kB of RSS; the 1 kHz streams fill a 1 MB chunk about every second, so
+the recorder grew 5.2 MB/h (docs/OPERATIONS.md, the soak). Here each index is serialized
+as its chunk is done, by mcap's own ``ChunkIndex.write`` (the bytes the summary gets),
+into an unnamed file beside the recording (not /tmp, which may be memory), ~150 B each,
+and copied into the summary at the end: the recorder's memory does not grow with the
+chunks, and the file is the same byte for byte.
 """
 
 from __future__ import annotations
 
 import os
 import queue
+import tempfile
 import threading
+from collections.abc import Iterator
 from pathlib import Path
 
+from mcap.data_stream import RecordBuilder
+from mcap.records import ChunkIndex
 from mcap.writer import CompressionType, Writer
 
 from puma560_control.tools.recording import MESSAGE_ENCODING, PROFILE, SCHEMA_ENCODING
 
-__all__ = ['McapSink', 'COMPRESSION', 'CHUNK_SIZE']
+__all__ = ['McapSink', 'COMPRESSION', 'CHUNK_SIZE', 'ChunkIndexSpool', 'spool_chunk_indexes']
 
 CHUNK_SIZE = 1024 * 1024  # [bytes] per MCAP chunk
 ROS_DISTRO = 'jazzy'  # of the ros-jazzy-* wheels, when ROS_DISTRO is not set
 COMPRESSION = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4,
                'none': CompressionType.NONE}  # fmt: skip
 _LIBRARY = 'puma560_control.record'
+# the Writer's list of ChunkIndex objects (mcap 1.6.0, requirements.txt): appended to once
+# per chunk, iterated once by finish(), which calls each item's write(summary builder)
+_CHUNK_INDICES = '_Writer__chunk_indices'
+
+
+class _Records:
+    """Serialized records that finish() writes as if they were one index record."""
+
+    def __init__(self, data: bytes):
+        self._data = data
+
+    def write(self, stream: RecordBuilder) -> None:
+        stream.write(self._data)
+
+
+class ChunkIndexSpool:
+    """
+    The chunk indexes of one Writer in an unnamed file in ``directory`` (module docstring):
+    :meth:`append` serializes one, iterating yields them all as one record for finish();
+    ``count``: indexes appended; :meth:`close` releases the file (the system deletes it).
+    """
+
+    def __init__(self, directory: str | os.PathLike):
+        self._file = tempfile.TemporaryFile(dir=directory)  # noqa: SIM115 (close())
+        self._builder = RecordBuilder()
+        self.count = 0
+
+    def append(self, index: ChunkIndex) -> None:
+        index.write(self._builder)
+        self._file.write(self._builder.end())
+        self.count += 1
+
+    def __len__(self) -> int:
+        return self.count
+
+    def __iter__(self) -> Iterator[_Records]:
+        self._file.seek(0)
+        data = self._file.read()
+        self._file.seek(0, os.SEEK_END)
+        yield _Records(data)
+
+    def close(self) -> None:
+        self._file.close()
+
+
+def spool_chunk_indexes(writer: Writer, directory: str | os.PathLike) -> ChunkIndexSpool | None:
+    """Give ``writer`` (before its first chunk) a :class:`ChunkIndexSpool` in ``directory``
+    for its chunk indexes; None, and the Writer's own list kept, if this mcap does not keep
+    them where 1.6.0 does (the file is the same either way; only the memory differs)."""
+    if getattr(writer, _CHUNK_INDICES, None) != []:
+        return None
+    spool = ChunkIndexSpool(directory)
+    setattr(writer, _CHUNK_INDICES, spool)
+    return spool
 
 
 class McapSink:
@@ -46,6 +114,7 @@ class McapSink:
         self._lock = threading.Lock()  # the Writer: discovery and writer threads
         self._writer: Writer | None = None
         self._file = None
+        self.spool: ChunkIndexSpool | None = None
         self._schemas: dict[str, int] = {}
         self._thread: threading.Thread | None = None
 
@@ -56,6 +125,11 @@ class McapSink:
         except OSError as exc:
             raise ValueError(f'cannot write {self.path}: {exc.strerror or exc}') from exc
         self._writer = Writer(self._file, chunk_size=CHUNK_SIZE, compression=self._compression)
+        try:
+            self.spool = spool_chunk_indexes(self._writer, self.path.parent)
+        except OSError as exc:
+            self._file.close()
+            raise ValueError(f'cannot write beside {self.path}: {exc.strerror or exc}') from exc
         self._writer.start(profile=PROFILE, library=_LIBRARY)
         self._writer.add_metadata('rosbag2',
                                   {'ROS_DISTRO': os.environ.get('ROS_DISTRO', ROS_DISTRO)})
@@ -85,6 +159,8 @@ class McapSink:
             self.errors.append(f'closing {self.path}: {exc}')
         finally:
             self._file.close()
+            if self.spool is not None:
+                self.spool.close()
 
     def _write_loop(self) -> None:
         """Write queued messages until the sentinel; on a write error keep draining (the
