@@ -9,13 +9,15 @@ of ``effort_commands``.
 Each run is one layout of :data:`loopmon.LAYOUTS` with the shipped config/puma560.yaml and
 the monitor's motion (:data:`loopmon.MOTION`: from the zero pose to the standard target in
 2.5 s, ...), plus an observer process (``observe``, below) that records the arrival time of
-every ``effort_commands`` message. In ``cartesian`` mode the observer streams targets from
-``--start-s`` after the goal (the arm is then at the standard target, away from the
-singular zero pose), one every ``--target-period-s`` (0.1 s), alternately 2 cm down and
-back up along z0 at the standard target's orientation: each replaces the active one, so
-the servo plans (off its loop: ``planning: auto``, a planning process in real time) and swaps
-in a new path every 0.1 s.
-In ``joint`` mode it records the same schedule without sending: the windows without a
+every ``effort_commands`` message, and a streamer process (``observe --role stream``) that
+sends the targets: in ``cartesian`` mode, from ``--start-s`` after the goal (the arm is then
+at the standard target, away from the singular zero pose), one every ``--target-period-s``
+(0.1 s), alternately 2 cm down and back up along z0 at the standard target's orientation:
+each replaces the active one, so the servo plans (off its loop: ``planning: auto``, a
+planning process in real time) and swaps in a new path every 0.1 s. (Two processes, so
+that the observer does the same work in both modes: one that published the targets itself
+would stamp the commands arriving during its publish late, in Cartesian mode only.)
+In ``joint`` mode the streamer records the same schedule without sending: the windows without a
 target. Modes and layouts are interleaved round by round (each sees the same noise);
 figures are medians over ``--repeats`` runs.
 
@@ -55,7 +57,12 @@ def observe_main(argv: list[str]) -> int:
     ap.add_argument('--mode', choices=MODES, required=True)
     ap.add_argument('--start-s', type=float, default=3.0)
     ap.add_argument('--target-period-s', type=float, default=0.1)
+    ap.add_argument('--role', choices=('observe', 'stream'), default='observe',
+                    help='observe: record the commands; stream: send the targets (module '
+                         'docstring: two processes)')
     args = ap.parse_args(argv)
+    observing = args.role == 'observe'
+
     stop = []
     signal.signal(signal.SIGINT, lambda *a: stop.append(1))
     signal.signal(signal.SIGTERM, lambda *a: stop.append(1))
@@ -84,13 +91,14 @@ def observe_main(argv: list[str]) -> int:
     T = ToolKinematics().fk(np.deg2rad(TARGET_DEG))
     p0, o0 = T[:3, 3].copy(), quat_from_matrix(T[:3, :3])
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
-    node = Node('cartesian_rate_observer')
+    node = Node(f'cartesian_rate_{"observer" if observing else "streamer"}')
     commands: list[float] = []
     goal: list[float] = []
-    node.create_subscription(Float64MultiArray, EFFORT_COMMANDS,
-                             lambda raw: commands.append(time.monotonic()),
-                             QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE),
-                             raw=True)  # fmt: skip
+    if observing:
+        node.create_subscription(Float64MultiArray, EFFORT_COMMANDS,
+                                 lambda raw: commands.append(time.monotonic()),
+                                 QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE),
+                                 raw=True)  # fmt: skip
     node.create_subscription(JointTrajectory, JOINT_TRAJECTORY,
                              lambda m: goal.append(time.monotonic()) if not goal else None,
                              GOAL_QOS)  # fmt: skip
@@ -101,7 +109,7 @@ def observe_main(argv: list[str]) -> int:
     try:
         while not stop and rclpy.ok():
             ex.spin_once(timeout_sec=0.001)
-            if not goal:
+            if not goal or observing:
                 continue
             k = len(sent)
             due = goal[0] + args.start_s + k * args.target_period_s
@@ -203,26 +211,27 @@ def main(argv=None) -> int:
             for mode in MODES:
                 tag = f'r{r}_{loopmon.SHORT[layout].replace(" ", "_")}_{mode}'
                 obs_out = logs / f'{tag}_observer.json'
-                obs = [('observer', [sys.executable, str(Path(__file__).resolve()), 'observe',
-                                     '--out', str(obs_out), '--mode', mode])]
+                send_out = logs / f'{tag}_streamer.json'
+                me = [sys.executable, str(Path(__file__).resolve()), 'observe', '--mode', mode]
+                obs = [('observer', [*me, '--out', str(obs_out)]),
+                       ('streamer', [*me, '--out', str(send_out), '--role', 'stream'])]
                 ends = {}
                 m = loopmon.run_layout(
                     layout, 1000.0, duration, env=env, config=CONFIG, bin_dir=BIN,
                     logs=logs, tag=tag, extra_processes=obs, extra_params=pins or None,
-                    prefix_for=lambda name: rest if name == 'observer' else (),
+                    prefix_for=lambda name: rest if name in ('observer', 'streamer') else (),
                     on_window=lambda phase, ends=ends: ends.setdefault(phase, time.monotonic()))
-                o = analyse_observer(json.loads(obs_out.read_text()), ends['end'])
+                record = json.loads(obs_out.read_text())
+                record['targets'] = json.loads(send_out.read_text())['targets']
+                o = analyse_observer(record, ends['end'])
                 o.update(servo_rate_hz=m['servo_rate_hz'], servo_missed=m['servo_missed'],
-                         cpu_loop_pct=m['cpu_loop_pct'], others_pct=m['others_pct'],
-                         cpu_busy_pct=m['cpu_busy_pct'])
+                         cpu_loop_pct=m['cpu_loop_pct'], others_pct=m['others_pct'])
                 runs.setdefault((layout, mode), []).append(o)
                 print(f'  [{loopmon.SHORT[layout]}, {mode}] observed {o["rate_hz"]:.1f} Hz; '
                       f'largest gap within 20 ms of a target: median {o["gap_median_ms"]:.2f} '
                       f'ms, max {o["gap_max_ms"]:.2f} ms (between targets: median '
                       f'{o["between_median_ms"]:.2f} ms); servo {m["servo_rate_hz"]:.1f} Hz, '
-                      f'others {m["others_pct"]:.0f} %, CPUs busy '
-                      + '/'.join(f'{v:.0f}' for v in m['cpu_busy_pct'].values()) + ' %',
-                      flush=True)  # fmt: skip
+                      f'others {m["others_pct"]:.0f} %', flush=True)  # fmt: skip
     table = {}
     print('\nlayout | joint Hz | Cartesian Hz | ratio | gap after target (joint / Cartesian, '
           'median, max) [ms] | timer floor p99 [ms]')

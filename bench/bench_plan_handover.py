@@ -25,8 +25,9 @@ Per target: ``wall`` = the plan's wall time in the planning thread (``ServoCore.
 from taking the request to its trajectory) minus the time it was blocked in the socket's
 read (``PlanWorker.wait_s``) and waiting for a period's end (``PlanHandover.window_s``: this
 thread calls ``ServoCore.after_period`` every 0.5 ms while it waits for the plan), i.e. the
-time it ran Python here, holding the interpreter lock (or waiting for it); ``cpu`` = the planning thread's CPU time over the same target (its
-thread CPU clock, from the submit to the offered plan: while blocked it uses none); ``recv``
+time it ran Python here, holding the interpreter lock (or waiting for it); ``cpu`` = the
+planning thread's CPU time over the same target (its thread CPU clock, from the submit to
+the offered plan: while blocked it uses none); ``recv``
 = the time blocked waiting for the child. Median and p99 over the targets of each kind
 (the first few, and the first from the joint reference, left out), with the machine's load
 before and after. Writes ``bench/out/plan_handover.json``.

@@ -303,9 +303,7 @@ def main(argv=None) -> int:
             print(f'  [viewer {"on " if on else "off"}] servo {m["servo_rate_hz"]:.1f} Hz, '
                   f'missed {m["servo_missed"]:.0f}, loop CPU {m["cpu_loop_pct"]:.0f} %'
                   + (f', viewer CPU {cpu:.1f} %' if on else '')
-                  + f', machine busy {m["machine_busy_pct"]:.0f} % (per CPU: '
-                  + ', '.join(f'{c}: {v:.0f}' for c, v in m['cpu_busy_pct'].items()) + ')',
-                  flush=True)  # fmt: skip
+                  + f', machine busy {m["machine_busy_pct"]:.0f} %', flush=True)  # fmt: skip
     what = 'the viewer alone' if args.no_browser else 'the viewer and a browser'
     headers = ['viewer alone' if args.no_browser else 'viewer + browser', 'servo Hz (runs)',
                'missed (runs)', 'loop CPU %', 'viewer CPU %', 'machine busy %']  # fmt: skip

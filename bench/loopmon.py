@@ -280,24 +280,6 @@ def machine_cpu() -> tuple[int, int]:
     return total - idle, total
 
 
-def per_cpu() -> dict[int, tuple[int, int]]:
-    """(busy, total) jiffies of each CPU from /proc/stat's cpuN lines."""
-    out = {}
-    for line in Path('/proc/stat').read_text().splitlines()[1:]:
-        if not line.startswith('cpu'):
-            break
-        name, *rest = line.split()
-        vals = [int(x) for x in rest]
-        out[int(name[3:])] = (sum(vals[:8]) - vals[3] - vals[4], sum(vals[:8]))
-    return out
-
-
-def per_cpu_busy(c0: dict, c1: dict) -> dict[str, float]:
-    """How busy each CPU was between two :func:`per_cpu` [% of that CPU], by CPU number:
-    which CPU the rest of the machine loaded (the loop's, or the others')."""
-    return {str(k): round(busy_pct(c0[k], c1[k]), 1) for k in sorted(c0) if k in c1}
-
-
 def busy_pct(b0, b1) -> float:
     """How busy the whole machine was between two :func:`machine_cpu` [% of all cores]."""
     return 100.0 * (b1[0] - b0[0]) / max(1, b1[1] - b0[1])
@@ -463,7 +445,7 @@ def run_layout(layout: str, rate_hz: float, duration_s: float = MOTION_S, *, env
         time.sleep(0.5)
         for p in (*procs, mon):
             p.snap()
-        b0, c0 = machine_cpu(), per_cpu()
+        b0 = machine_cpu()
         if on_window is not None:
             hooks['start'] = on_window('start')
         t0 = time.time()
@@ -473,7 +455,7 @@ def run_layout(layout: str, rate_hz: float, duration_s: float = MOTION_S, *, env
             hooks['end'] = on_window('end')
         for p in (*procs, mon):
             p.snap()
-        b1, c1 = machine_cpu(), per_cpu()
+        b1 = machine_cpu()
     finally:
         rcs = stop_all([*procs, *([mon] if mon is not None else [])])
     procs.append(mon)
@@ -484,7 +466,6 @@ def run_layout(layout: str, rate_hz: float, duration_s: float = MOTION_S, *, env
     m['cpu_loop_pct'] = sum(v for k, v in m['cpu_pct'].items()
                             if k != 'monitor' and k not in extra and v)  # fmt: skip
     m['machine_busy_pct'] = busy_pct(b0, b1)
-    m['cpu_busy_pct'] = per_cpu_busy(c0, c1)  # per CPU: the loop's alone when pinned
     ours = sum(v for v in m['cpu_pct'].values() if v is not None)
     m['others_pct'] = m['machine_busy_pct'] * (os.cpu_count() or 1) - ours
     m['window_hooks'] = hooks
