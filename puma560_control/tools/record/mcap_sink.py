@@ -7,11 +7,11 @@ The chunk indexes (:class:`ChunkIndexSpool`): mcap's Writer keeps a ChunkIndex o
 chunk written until ``finish()`` puts them in the summary section, 925 B of Python heap
 each (a dataclass and a dict of the chunk's message-index offsets; tracemalloc, the demo's
 topic mix) and 1.7 kB of RSS; the 1 kHz streams fill a 1 MB chunk about every second, so
-the recorder grew 5.2 MB/h (docs/OPERATIONS.md, the soak). Here each index is serialized
-as its chunk is done, by mcap's own ``ChunkIndex.write`` (the bytes the summary gets),
-into an unnamed file beside the recording (not /tmp, which may be memory), ~150 B each,
-and copied into the summary at the end: the recorder's memory does not grow with the
-chunks, and the file is the same byte for byte.
+the recorder grew 5.2 MB/h (a synthetic load of the soak's topics, docs/OPERATIONS.md).
+Here each index is serialized as its chunk is done, by mcap's own ``ChunkIndex.write``
+(the bytes the summary gets), into an unnamed file beside the recording (not /tmp, which
+may be memory), ~150 B each, and copied into the summary at the end: the recorder's
+memory does not grow with the chunks, and the file is the same byte for byte.
 """
 
 from __future__ import annotations
@@ -67,9 +67,6 @@ class ChunkIndexSpool:
         index.write(self._builder)
         self._file.write(self._builder.end())
         self.count += 1
-
-    def __len__(self) -> int:
-        return self.count
 
     def __iter__(self) -> Iterator[_Records]:
         self._file.seek(0)
