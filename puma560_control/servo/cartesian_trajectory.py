@@ -52,6 +52,7 @@ from typing import NamedTuple
 import numpy as np
 import ruckig
 
+from puma560_control.servo.jerk_profile import JerkProfile, path_sample_into
 from puma560_control.servo.trajectory import INVALID_GOAL, PUMA560_LIMITS, GoalRejected, JointLimits
 from puma560_control.servo.validation import real_vector
 from puma560_control.wire.names import BASE_FRAME
@@ -60,7 +61,6 @@ from puma560_dynamics.rotations import (
     log_so3,
     matrix_from_quat,
     matrix_from_quat_k,
-    path_state_into,
     quat_from_matrix,
     transforms_from_poses,
 )
@@ -290,10 +290,10 @@ def _axes(target: PoseTarget, s0: CartesianState) -> PathAxes:
 class PathPlan(NamedTuple):
     """What the planner settled on for a target (:meth:`CartesianPlanner.plan_path`): the
     Cartesian limits of the profile (after any slowdown), the IK branch, the slowdown
-    factor, the path axes (:class:`PathAxes`), and the checked joint path (path_t (M,) [s],
-    path_q (M, 6) [rad]) with its smallest singularity measures (3,). Plain values: a
-    planning process sends it back, :meth:`CartesianPlanner.rebuild` makes the trajectory
-    of it."""
+    factor, the path axes (:class:`PathAxes`), the checked joint path (path_t (M,) [s],
+    path_q (M, 6) [rad]) with its smallest singularity measures (3,), and the profile of
+    the path axes (:class:`~.jerk_profile.JerkProfile`). Plain values: a planning process
+    sends it back, :meth:`CartesianPlanner.rebuild` makes the trajectory of it."""
 
     limits: CartesianLimits
     branch: Branch
@@ -302,6 +302,7 @@ class PathPlan(NamedTuple):
     path_t: np.ndarray
     path_q: np.ndarray
     min_measures: np.ndarray
+    profile: JerkProfile
 
 
 class CartesianTrajectory:
@@ -320,7 +321,7 @@ class CartesianTrajectory:
     """
 
     def __init__(self, start_time: float, start: CartesianState, target: PoseTarget,
-                 profile: ruckig.Trajectory | None, Qp: np.ndarray, Qo: np.ndarray,
+                 profile: JerkProfile | None, Qp: np.ndarray, Qo: np.ndarray,
                  branch: Branch | None = None):  # fmt: skip
         self.start_time = float(start_time)
         self.start = start
@@ -363,14 +364,15 @@ class CartesianTrajectory:
             zeros = np.zeros(6)
             return CartesianState(self.target.position.copy(), self.target.orientation.copy(),
                                   zeros, zeros.copy())  # fmt: skip
-        y, yd, ydd = self._profile.at_time(t - self.start_time)
-        return self._state_from_axes(np.asarray(y), np.asarray(yd), np.asarray(ydd))
-
-    def _state_from_axes(self, y, yd, ydd) -> CartesianState:
         out = np.empty(19)
-        path_state_into(y, yd, ydd, self.start.position, self.start.orientation, self._Qp,
-                        self._Qo, out)  # fmt: skip
+        path_sample_into(self._profile.table, t - self.start_time, self.start.position,
+                         self.start.orientation, self._Qp, self._Qo, out)  # fmt: skip
         return CartesianState(out[:3], out[3:7], out[7:13], out[13:])
+
+    @property
+    def profile(self) -> JerkProfile | None:
+        """The path axes' jerk-limited profile (None for a hold)."""
+        return self._profile
 
     def sample_many(self, times) -> CartesianState:
         """Samples at times (M,) [s], stacked: position (M, 3), orientation (M, 4), ...
@@ -389,9 +391,8 @@ class CartesianTrajectory:
             elif t >= t1:
                 out[k] = rest
             else:
-                y, yd, ydd = profile.at_time(t - t0)
-                path_state_into(np.asarray(y), np.asarray(yd), np.asarray(ydd), s.position,
-                                s.orientation, self._Qp, self._Qo, out[k])  # fmt: skip
+                path_sample_into(profile.table, t - t0, s.position, s.orientation, self._Qp,
+                                 self._Qo, out[k])  # fmt: skip
         return CartesianState(*(np.ascontiguousarray(out[:, a:b])
                                 for a, b in ((0, 3), (3, 7), (7, 13), (13, 19))))
 
@@ -584,18 +585,24 @@ class CartesianPlanner:
         the trajectory (a later target may start from it) and sends the PathPlan back."""
         traj, limits, axes = self._plan(target, start_time, start, q_start)
         return traj, PathPlan(limits, traj.branch, traj.slowdown, axes, traj.path_t,
-                              traj.path_q, traj.min_measures)  # fmt: skip
+                              traj.path_q, traj.min_measures, traj.profile)  # fmt: skip
 
     def rebuild(self, target: PoseTarget, start_time: float, start,
                 path: PathPlan) -> CartesianTrajectory:  # fmt: skip
         """The trajectory :meth:`plan` gave for these arguments, from its :class:`PathPlan`
-        (made by :meth:`plan_path` of an equal planner, e.g. in a planning process): the
-        profile computed again with the limits the checks settled on (ruckig is
-        deterministic: the same trajectory to the bit), the checks' results attached."""
+        (made by :meth:`plan_path` of an equal planner, e.g. in a planning process): its
+        profile (the table the planner copied out of ruckig, sampled by the same kernel: the
+        same trajectory to the bit, without computing the profile again) and the checks'
+        results attached."""
         if not isinstance(path, PathPlan):
             raise ValueError(f'path must be a PathPlan, got {type(path).__name__}')
-        traj = self._profile_of(target, start_time, _state(start), path.axes, path.limits,
-                                path.branch)  # fmt: skip
+        if not isinstance(path.profile, JerkProfile):
+            raise ValueError(f'the PathPlan has no profile, got {type(path.profile).__name__}')
+        s0 = _state(start)
+        start = CartesianState(s0.position.copy(), s0.orientation.copy(), s0.velocity.copy(),
+                               s0.acceleration.copy())  # fmt: skip
+        traj = CartesianTrajectory(start_time, start, target, path.profile, path.axes.Qp,
+                                   path.axes.Qo, path.branch)  # fmt: skip
         traj.slowdown = path.slowdown
         traj.path_t, traj.path_q, traj.min_measures = path.path_t, path.path_q, path.min_measures
         return traj
@@ -631,6 +638,10 @@ class CartesianPlanner:
         if result not in (ruckig.Result.Working, ruckig.Result.Finished) or not \
                 math.isfinite(profile.duration):
             raise PoseRejected('planning', f'ruckig failed with {result}')
+        try:
+            profile = JerkProfile.from_ruckig(profile)  # sampled by our kernel from here on
+        except ValueError as exc:
+            raise PoseRejected('planning', f'ruckig gave a profile not ours: {exc}') from None
         start = CartesianState(s0.position.copy(), s0.orientation.copy(), s0.velocity.copy(),
                                s0.acceleration.copy())  # fmt: skip
         return CartesianTrajectory(t0, start, target, profile, Qp, Qo, branch)
