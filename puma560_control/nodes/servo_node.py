@@ -145,7 +145,7 @@ from puma560_control.servo.loop_stats import LoopStats
 from puma560_control.servo.model_source import ModelSource, payload_from_inertia
 from puma560_control.servo.servo_core import Log, ServoCore, points_of
 from puma560_control.servo.state_input import Decimator
-from puma560_control.wire.cdr import read_joint_state
+from puma560_control.wire.cdr import read_joint_state, read_pose_stamped
 from puma560_control.wire.contract import (
     CARTESIAN_ERROR_BLOCKS,
     DIAGNOSTICS,
@@ -232,7 +232,8 @@ class ServoNode(Node):
         self.create_subscription(JointTrajectory, JOINT_TRAJECTORY, self._on_goal, GOAL_QOS)
         self.source = ModelSource(p['variant'], p['constants'], p['max_payload_kg'])
         self.create_subscription(Inertia, PAYLOAD, self._on_payload, LATCHED_QOS)
-        self.create_subscription(PoseStamped, TARGET_POSE, self._on_pose, POSE_QOS)
+        self.create_subscription(PoseStamped, TARGET_POSE, self._on_pose, POSE_QOS,
+                                 raw=True)  # read on the loop thread: wire.cdr
         self.create_service(Trigger, '~/hold', self._on_hold)
         if not self.by_state:
             self.create_timer(self.period, self._on_timer)
@@ -414,8 +415,15 @@ class ServoNode(Node):
         m, z, _, _ = self.source.payload
         self.get_logger().info(f'payload {m:g} kg at z6 = {z:g} m: {model!r}')
 
-    def _on_pose(self, msg: PoseStamped) -> None:
-        self.core.accept_pose(msg.pose.position, msg.pose.orientation, msg.header.frame_id)
+    def _on_pose(self, raw: bytes) -> None:
+        """A target_pose, read from its bytes on the loop's thread (wire.cdr.read_pose_stamped;
+        the complete deserialisation for any other form)."""
+        fast = read_pose_stamped(raw)
+        if fast is None:
+            msg = deserialize_message(raw, PoseStamped)
+            fast = msg.header.frame_id, msg.pose.position, msg.pose.orientation
+        frame, position, orientation = fast
+        self.core.accept_pose(position, orientation, frame)
         self._request_task_terms()
 
     def _on_hold(self, _request, response):

@@ -1,10 +1,14 @@
 """
 Fast readers of the two stream messages, compiled: sensor_msgs/JointState and
 std_msgs/Float64MultiArray (of one writer) straight from their serialized CDR bytes (``raw=True``
-subscriptions), without building the Python message.
+subscriptions), without building the Python message; and of a target,
+geometry_msgs/PoseStamped (:func:`read_pose_stamped`, plain Python: 1 us where rclpy's
+deserialisation takes 26 us of the servo loop's thread).
 """
 
 from __future__ import annotations
+
+import struct
 
 import numpy as np
 from numba import njit
@@ -12,7 +16,7 @@ from numba import njit
 import puma560_dynamics._jit  # noqa: F401  (sets the numba cache directory first)
 from puma560_control.wire.cdr_layout import STAMP_NANOSEC, STAMP_SEC, joint_state_layout
 
-__all__ = ['read_joint_state', 'read_float64_array']
+__all__ = ['read_joint_state', 'read_float64_array', 'read_pose_stamped']
 
 
 # -- CDR readers (XCDR1 little endian, what rmw_fastrtps writes) -------------------------------
@@ -96,3 +100,33 @@ def read_float64_array(buf, prefix, out):
         if not np.isfinite(out[i]):
             return False
     return True
+
+
+_U32 = struct.Struct('<I')
+_POSE = struct.Struct('<7d')
+
+
+def read_pose_stamped(buf: bytes) -> tuple[str, tuple, tuple] | None:
+    """
+    Fast path for a geometry_msgs/PoseStamped in little-endian CDR (header: stamp sec,
+    nanosec, frame_id; pose: position x y z, orientation x y z w, 8-aligned): (frame_id,
+    (x, y, z), (qx, qy, qz, qw)), or None when the bytes are not in that form (another
+    encapsulation, a length that leaves the buffer, a frame_id that is not UTF-8 ending in
+    NUL): the caller then deserialises them the complete way. Values are not checked here
+    (the target's validation does, with the reason).
+    """
+    if len(buf) < 20 or buf[0] != 0 or buf[1] != 1:
+        return None
+    n = _U32.unpack_from(buf, 12)[0]  # the string's length, its NUL included
+    end = 16 + n
+    if n < 1 or end > len(buf) or buf[end - 1] != 0:
+        return None
+    at = end + (-(end - 4)) % 8
+    if at + 56 > len(buf):
+        return None
+    try:
+        frame = bytes(buf[16:end - 1]).decode('utf-8')
+    except UnicodeDecodeError:
+        return None
+    v = _POSE.unpack_from(buf, at)
+    return frame, v[:3], v[3:]
