@@ -13,9 +13,13 @@ Measured as bench_recorder measures: the servo's own rate and missed periods (it
 viewer's CPU (its process, utime + stime from /proc over the window). The browser (Debian's
 chromium, software WebGL) runs as chromedriver's children: its CPU is in the machine's busy
 share, not in the viewer's. The machine's floor beside it, in the same run: an empty 1 kHz
-rclpy timer alone on the loop's CPU (loopmon.floor 'timer').
+rclpy timer alone on the loop's CPU (loopmon.floor 'timer'); and, in each round, a third run
+with a plain busy loop (one process spinning, ``--no-control`` leaves it out) where the
+viewer and the browser run: what any load on those CPUs costs the loop on this machine,
+beside what the viewer and the browser cost it.
 
     .venv/bin/python bench/bench_viewer.py [--rounds 3] [--duration 8] [--no-pin] [--no-browser]
+        [--no-control]
 
 The page's time to the arm (the issue's "page shows the arm after it opens"), by the page's
 own clock from the navigation's start to the status line saying the arm is built: before the
@@ -48,6 +52,8 @@ from benchutil import BIN, CONFIG, OUT, fmt_markdown, fmt_table, isolate_ros, ma
 LAYOUT = 'container (arm_sim + servo_node), dynamics_node separate'
 CHROMIUM, CHROMEDRIVER = '/usr/bin/chromium', '/usr/bin/chromedriver'
 PAGE_TIMEOUT_S = 300.0
+BUSY_LOOP = [sys.executable, '-c', 'while True: pass']  # the control: a load, nothing else
+SIDES = ('off', 'on', 'busy loop')
 
 
 # Installed before the page's own scripts (CDP Page.addScriptToEvaluateOnNewDocument): the
@@ -238,6 +244,8 @@ def main(argv=None) -> int:
     ap.add_argument('--no-pin', action='store_true', help="don't pin (the demo pins)")
     ap.add_argument('--no-browser', action='store_true',
                     help='the viewer alone, no browser on its page (which of the two costs)')
+    ap.add_argument('--no-control', action='store_true',
+                    help='no third run with a busy loop in their place')
     args = ap.parse_args(argv)
     if not (os.access(CHROMIUM, os.X_OK) and os.access(CHROMEDRIVER, os.X_OK)):
         print(f'bench_viewer: needs {CHROMIUM} and {CHROMEDRIVER} (apt-get install chromium '
@@ -266,11 +274,13 @@ def main(argv=None) -> int:
         print('  page shows the arm, no loop running (s, by the page clock): ' + '; '.join(
             f'{k} {", ".join(f"{x:.2f}" for x in v)}' for k, v in pages.items()), flush=True)
     live_pages = []
+    sides = SIDES[:2] if args.no_control else SIDES
     for k in range(args.rounds):
-        for on in (False, True):
-            tag = f'viewer_{k}_{"on" if on else "off"}'
+        for side in sides:
+            on = side == 'on'
+            tag = f'viewer_{k}_{side.replace(" ", "_")}'
             port = _free_port()
-            extra, ready = [], None
+            extra, ready = ([('busy loop', BUSY_LOOP)] if side == 'busy loop' else []), None
             if on:
                 extra = [('viewer', [sys.executable, '-m', 'puma560_control.viewer', '--port',
                                      str(port)]),
@@ -294,13 +304,14 @@ def main(argv=None) -> int:
                                    extra_ready=ready, startup_timeout=180.0,
                                    prefix_for=prefix_for)  # fmt: skip
             m['viewer'] = on
+            m['side'] = side
             runs.append(m)
             if on and not args.no_browser:
                 found = re.search(r'READY page ([0-9.]+) s', log.read_text(errors='replace'))
                 if found:
                     live_pages.append(float(found.group(1)))
             cpu = m['cpu_pct'].get('viewer') or 0.0
-            print(f'  [viewer {"on " if on else "off"}] servo {m["servo_rate_hz"]:.1f} Hz, '
+            print(f'  [{side:9s}] servo {m["servo_rate_hz"]:.1f} Hz, '
                   f'missed {m["servo_missed"]:.0f}, loop CPU {m["cpu_loop_pct"]:.0f} %'
                   + (f', viewer CPU {cpu:.1f} %' if on else '')
                   + f', machine busy {m["machine_busy_pct"]:.0f} %', flush=True)  # fmt: skip
@@ -308,22 +319,24 @@ def main(argv=None) -> int:
     headers = ['viewer alone' if args.no_browser else 'viewer + browser', 'servo Hz (runs)',
                'missed (runs)', 'loop CPU %', 'viewer CPU %', 'machine busy %']  # fmt: skip
     rows = []
-    for on in (False, True):
-        rs = [m for m in runs if m['viewer'] == on]
-        rows.append(['on' if on else 'off',
+    for side in sides:
+        on = side == 'on'
+        rs = [m for m in runs if m['side'] == side]
+        rows.append([side,
                      ', '.join(f'{m["servo_rate_hz"]:.1f}' for m in rs),
                      ', '.join(f'{m["servo_missed"]:.0f}' for m in rs),
                      '/'.join(f'{m["cpu_loop_pct"]:.0f}' for m in rs),
                      '/'.join(f'{m["cpu_pct"].get("viewer") or 0:.1f}' for m in rs)
                      if on else '-',
                      '/'.join(f'{m["machine_busy_pct"]:.0f}' for m in rs)])  # fmt: skip
-    off = [m for m in runs if not m['viewer']]
-    on = [m for m in runs if m['viewer']]
-    med = {side: {k: _median(rs, k) for k in ('servo_rate_hz', 'servo_missed', 'cpu_loop_pct',
-                                             'machine_busy_pct')}
-           for side, rs in (('off', off), ('on', on))}  # fmt: skip
+    on = [m for m in runs if m['side'] == 'on']
+    med = {side: {k: _median([m for m in runs if m['side'] == side], k)
+                  for k in ('servo_rate_hz', 'servo_missed', 'cpu_loop_pct', 'machine_busy_pct')}
+           for side in sides}  # fmt: skip
     viewer_cpu = float(statistics.median([m['cpu_pct'].get('viewer') or 0.0 for m in on]))
     ratio = med['on']['servo_rate_hz'] / med['off']['servo_rate_hz']
+    busy_ratio = (med['busy loop']['servo_rate_hz'] / med['off']['servo_rate_hz']
+                  if 'busy loop' in med else float('nan'))  # fmt: skip
     print()
     print(fmt_table(headers, rows, f'The servo loop without and with {what} (1 kHz, arm '
                     'moving; runs alternated)'))
@@ -331,6 +344,10 @@ def main(argv=None) -> int:
           f'{med["on"]["servo_rate_hz"]:.1f} Hz with {what}: ratio '
           f'{ratio:.4f} ({100 * (ratio - 1):+.2f} %; goal within 0.5 %); viewer CPU '
           f'{viewer_cpu:.1f} % of a core (goal <= 10 %)')  # fmt: skip
+    if 'busy loop' in med:
+        print(f'the control: a busy loop in their place, {med["busy loop"]["servo_rate_hz"]:.1f} '
+              f'Hz: ratio {busy_ratio:.4f} ({100 * (busy_ratio - 1):+.2f} %), what any load '
+              'there costs the loop on this machine')  # fmt: skip
     if pages:
         pages['viewer page (live, loop running)'] = live_pages
         print('page shows the arm after it opens (s from the navigation start, medians; goal '
@@ -341,6 +358,7 @@ def main(argv=None) -> int:
     OUT.mkdir(parents=True, exist_ok=True)
     (OUT / 'viewer.json').write_text(json.dumps({
         'runs': runs, 'floor': floor, 'pages_s': pages, 'medians': med, 'ratio': ratio,
+        'busy_loop_ratio': busy_ratio,
         'viewer_cpu_pct': viewer_cpu, 'pinned': bool(pins['loop']),
         'browser': not args.no_browser, 'markdown': fmt_markdown(headers, rows)},
         indent=1, default=float))  # fmt: skip
