@@ -39,6 +39,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from puma560_control.composition.harness import LockstepLoop
 from puma560_control.tools import record as R
+from puma560_control.tools.record import allocator
 from puma560_control.tools.recording import (
     format_info,
     load_run,
@@ -756,3 +757,83 @@ def test_recorder_keeps_no_chunk_index_per_chunk(tmp_path, monkeypatch):
         raw = [data for _, _, data in bag.messages()]
     assert len(raw) == n
     np.testing.assert_array_equal(deserialize_message(raw[-1], JointState).position, js.position)
+
+
+# A writer thread fed as the live one is (bytes made on another thread), 1 MB zstd chunks;
+# prints what glibc holds free in its arenas after close. argv[1]: '1' fixes the threshold.
+_CHUNKED_WRITE = """
+import sys, threading, time
+import numpy as np
+from puma560_control.tools.record import allocator, mcap_sink
+from puma560_control.tools.record.stats import TopicStats
+if sys.argv[1] == '1':
+    assert allocator.fix_mmap_threshold()
+class Sent:
+    def __init__(self, channel):
+        self.channel, self.stats = channel, TopicStats('/t')
+sink = mcap_sink.McapSink(sys.argv[2], 'zstd', [])
+sink.open()
+topics = [Sent(sink.channel(f'/t{k}', 'std_msgs/msg/String', 'string data', {}))
+          for k in range(4)]
+pool = [np.random.default_rng(k).integers(0, 16, 200 + k % 7, np.uint8).tobytes()
+        for k in range(500)]
+stats = sink._writer._Writer__statistics
+def feed():
+    n = 0
+    while stats.chunk_count < 60:
+        for _ in range(300):
+            n += 1
+            sink.put((topics[n % 4], n, n, n, bytes(pool[n % 500])))
+        while sum(t.stats.written for t in topics) < n - 2000:
+            time.sleep(0.001)
+thread = threading.Thread(target=feed)
+thread.start()
+thread.join()
+sink.close()
+print(allocator.malloc_info()['free'])
+"""
+
+
+@pytest.mark.skipif(allocator.malloc_info() is None, reason='glibc >= 2.33 only')
+def test_writer_thread_leaves_no_free_holes_with_a_fixed_threshold(tmp_path):
+    """The recorder's RSS rose in steps over its first minutes (issue 18's soak): the
+    writer thread's chunk-sized buffers, served from its arena once glibc's dynamic mmap
+    threshold has risen, leave holes the arena keeps (3.7 MB free after 60 chunks here,
+    9 MB in a live recorder). With the threshold held (what ``record`` does at start) they
+    are mmapped and returned: 0.5 MB free."""
+    free = int(subprocess.run([sys.executable, '-c', _CHUNKED_WRITE, '1',
+                               str(tmp_path / 'x.mcap')], cwd=ROOT, check=True,
+                              capture_output=True, text=True, timeout=120).stdout)  # fmt: skip
+    assert free < 2 * 1024 * 1024, f'{free / 1024:.0f} kB free in the arenas'
+
+
+def test_fix_mmap_threshold_calls_mallopt():
+    class Libc:
+        def __init__(self):
+            self.calls = []
+
+            def mallopt(param, value):
+                self.calls.append((param, value))
+                return 1
+
+            self.mallopt = mallopt
+
+    libc = Libc()
+    assert allocator.fix_mmap_threshold(libc=libc)
+    assert libc.calls == [(-3, 128 * 1024)]  # M_MMAP_THRESHOLD, glibc's default value
+    assert not allocator.fix_mmap_threshold(libc=object())  # no mallopt: unchanged
+    assert allocator.malloc_info(libc=object()) is None
+    for bad in (0, 4095, 33554433, 1.5e5, '131072'):
+        with pytest.raises(ValueError, match='nbytes'):
+            allocator.fix_mmap_threshold(bad, libc=libc)
+
+
+def test_cli_fixes_the_mmap_threshold(tmp_path, monkeypatch):
+    """``record`` holds the threshold before it starts recording (the process is its own)."""
+    from puma560_control.tools.record import cli
+
+    calls = []
+    monkeypatch.setattr(cli, 'fix_mmap_threshold', lambda: calls.append(1) or True)
+    assert cli.main(['--out', str(tmp_path / 'x.mcap'), '--duration', '0.2',
+                     '--topics', 'nothing_here']) == 0  # fmt: skip
+    assert calls == [1]

@@ -18,6 +18,7 @@ from rclpy.context import Context
 from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
+from puma560_control.tools.record.allocator import fix_mmap_threshold
 from puma560_control.tools.record.mcap_sink import COMPRESSION
 from puma560_control.tools.record.recorder import Recorder
 from puma560_control.tools.record.stats import format_summary
@@ -93,6 +94,9 @@ def _record_main(argv: Sequence[str], rcl_args: Sequence[str]) -> int:
     except ValueError as exc:
         ap.error(f'--servo-node: {exc}')
 
+    # The writer thread's chunk-sized buffers mmapped, not carved from its arena, whose
+    # holes would stay (allocator.py): the process is the recorder's own.
+    fix_mmap_threshold()
     stop = threading.Event()
     previous = {s: signal.signal(s, lambda *_: stop.set())
                 for s in (signal.SIGINT, signal.SIGTERM)}  # fmt: skip
