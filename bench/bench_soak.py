@@ -34,7 +34,10 @@ that, until the end:
 - samples every ``--rss-every`` s (default 10) the RSS (VmRSS of /proc/<pid>/status) of
   each process (the servo's planning process too, the container's child), and collects
   /diagnostics (loop rate, missed periods) and /rosout
-  (warnings and errors, counted by kind: the text before the first ':' or digit).
+  (warnings and errors, counted by kind: the text before the first ':' or digit);
+- takes the recorder's writer-queue high-water mark (the most messages that waited for
+  the file at once, from its summary at exit) into the report: a backlog that RSS alone
+  would show only as a step.
 
 ``--goal-every S`` sends the next goal S s after the last, reached or not (a fixed load:
 goals pre-empt moves; the verdict is where the arm was at the next goal).
@@ -142,6 +145,14 @@ def heap_growth(directory: Path, pids: dict[str, int], after_wall: float) -> dic
         else:
             out[key] = [f'{len(later)} snapshot(s) after the warm-up: nothing to compare']
     return out
+
+
+def queue_high_water(log: Path) -> int | None:
+    """The writer queue's high-water mark [messages] in a recorder's log (its summary's
+    last line, :func:`puma560_control.tools.record.format_summary`), None if absent."""
+    text = log.read_text(errors='replace') if log.exists() else ''
+    found = re.findall(r'writer queue: at most (\d+) messages waiting', text)
+    return int(found[-1]) if found else None
 
 
 def warning_kind(text: str) -> str:
@@ -431,6 +442,8 @@ def main(argv=None) -> int:
               'rss_growth_kb_per_h': {k: slope_kb_per_h(v) for k, v in rss.items()},
               'loops_per_minute': loops, 'attached': attach, 'pinned': bool(plan['loop']),
               'servo_rate_hz': mean_rate(loops.get('servo_node', []))}  # fmt: skip
+    if 'recorder' in attach:
+        report['recorder_queue_high_water'] = queue_high_water(logs / 'recorder_0.log')
     if args.tracemalloc is not None:
         report['heap_growth'] = heap_growth(args.tracemalloc, pids, t0_wall + 60.0)
     args.out.parent.mkdir(parents=True, exist_ok=True)
@@ -447,6 +460,9 @@ def main(argv=None) -> int:
         print(f'RSS {name}: {rss[name][0][1]} -> {rss[name][-1][1]} kB, growth '
               f'{"n/a" if s is None else f"{s:.0f} kB/h ({s / 3600:.3f} kB/s)"} '
               '(least squares from minute 1)')
+    if 'recorder_queue_high_water' in report:
+        print(f'recorder writer queue: at most {report["recorder_queue_high_water"]} '
+              'messages waiting')
     for kind, n in warnings.most_common():
         print(f'  {n:5d}  {kind}')
     for name, lines in report.get('heap_growth', {}).items():

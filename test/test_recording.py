@@ -548,6 +548,7 @@ def test_cli_records_and_exits_0(tmp_path, stop):
         assert proc.returncode == 0, stderr.text(10)
         assert 'Traceback' not in stderr.text(10)
         assert '/robot_description' in stdout.text(10) and 'std_msgs/msg/String' in stdout.text()
+        assert 'writer queue: at most ' in stdout.text()  # its high-water mark
         rec = read_recording(out)
         assert [m.data for m in rec['/robot_description'].messages] == [DESCRIPTION]
     finally:
@@ -837,3 +838,40 @@ def test_cli_fixes_the_mmap_threshold(tmp_path, monkeypatch):
     assert cli.main(['--out', str(tmp_path / 'x.mcap'), '--duration', '0.2',
                      '--topics', 'nothing_here']) == 0  # fmt: skip
     assert calls == [1]
+
+
+def test_sink_reports_its_queue_high_water(tmp_path):
+    """The queue to the writer thread has no bound (nothing is dropped); how far the writer
+    fell behind is its high-water mark, in the summary. With the Writer held, 500 messages
+    pile up: the mark says so, and every one is written once it is released."""
+    from puma560_control.tools.record import mcap_sink
+    from puma560_control.tools.record.stats import TopicStats
+
+    class Sent:
+        def __init__(self, channel: int):
+            self.channel, self.stats = channel, TopicStats('/joint_states')
+
+    sink = mcap_sink.McapSink(tmp_path / 'q.mcap', 'none', [])
+    sink.open()
+    name = TYPE_NAMES[JointState]
+    topic = Sent(sink.channel('/joint_states', name, message_definition(name), {}))
+    data = serialize_message(JointState(name=['j1']))
+    assert sink.high_water == 0 and sink.queued == 0
+    with sink._lock:  # the writer thread waits for the Writer after its first message
+        for n in range(1, 501):
+            sink.put((topic, n, n, n, data))
+        deadline = time.monotonic() + 10.0
+        while sink.queued > 499:
+            assert time.monotonic() < deadline
+            time.sleep(0.001)
+        assert sink.queued == 499
+    deadline = time.monotonic() + 10.0
+    while topic.stats.written < 500:
+        assert time.monotonic() < deadline
+        time.sleep(0.01)
+    assert 499 <= sink.high_water <= 500 and sink.queued == 0
+    sink.close()
+    assert len(read_recording(tmp_path / 'q.mcap')['/joint_states'].messages) == 500
+    text = R.format_summary('q.mcap', [topic.stats], 1.0, sink.high_water)
+    assert text.splitlines()[-1] == f'writer queue: at most {sink.high_water} messages waiting'
+    assert 'writer queue' not in R.format_summary('q.mcap', [topic.stats], 1.0)

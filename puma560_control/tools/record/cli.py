@@ -117,7 +117,7 @@ def _record_main(argv: Sequence[str], rcl_args: Sequence[str]) -> int:
                 break
             stop.wait(_POLL_S if left is None else min(_POLL_S, left))
         stats = rec.stop()
-        print(format_summary(args.out, stats, rec.duration_s))
+        print(format_summary(args.out, stats, rec.duration_s, rec.queue_high_water))
         if rec.errors:
             print(f'{PROG}: ' + '; '.join(rec.errors), file=sys.stderr)
             return 1

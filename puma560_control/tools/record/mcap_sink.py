@@ -96,7 +96,10 @@ class McapSink:
     pub_ns, seq, data))`` queues one message of a ``topic`` that has ``channel`` (from
     :meth:`channel`) and ``stats`` (:class:`stats.TopicStats`: written, first_ns and
     last_ns are counted here, as the file gets them); :meth:`close` writes what is queued
-    and closes the file. Errors go to the list ``errors``.
+    and closes the file. Errors go to the list ``errors``. ``high_water``: the most
+    messages that were waiting when the writer thread took one (the queue has no bound,
+    so that nothing is dropped: this says how far the writer fell behind); ``queued``:
+    how many wait now.
     """
 
     def __init__(self, path: str | os.PathLike, compression: str, errors: list[str]):
@@ -108,6 +111,7 @@ class McapSink:
         self._compression = COMPRESSION[compression]
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
         self.put = self._queue.put
+        self.high_water = 0
         self._lock = threading.Lock()  # the Writer: discovery and writer threads
         self._writer: Writer | None = None
         self._file = None
@@ -145,6 +149,11 @@ class McapSink:
                 self._schemas[type_name] = schema
             return self._writer.register_channel(topic, MESSAGE_ENCODING, schema, metadata)
 
+    @property
+    def queued(self) -> int:
+        """Messages waiting for the writer thread now."""
+        return self._queue.qsize()
+
     def close(self) -> None:
         """Write what was queued, finish and close the file (after :meth:`open` only)."""
         self._queue.put(None)
@@ -162,10 +171,14 @@ class McapSink:
     def _write_loop(self) -> None:
         """Write queued messages until the sentinel; on a write error keep draining (the
         count of written messages then says what is missing)."""
+        get, waiting = self._queue.get, self._queue.qsize
         while True:
-            item = self._queue.get()
+            item = get()
             if item is None:
                 return
+            depth = waiting() + 1  # this one and those behind it
+            if depth > self.high_water:
+                self.high_water = depth
             topic, log_ns, pub_ns, seq, data = item
             try:
                 with self._lock:

@@ -170,8 +170,13 @@ class Recorder:
         end = self._stop_ns if self._stopped else time.time_ns()
         return (end - self._start_ns) * 1e-9 if self._started else 0.0
 
+    @property
+    def queue_high_water(self) -> int:
+        """The most messages that waited for the file at once so far (:class:`McapSink`)."""
+        return self._sink.high_water
+
     def summary(self) -> str:
-        return format_summary(self.path, self.stats(), self.duration_s)
+        return format_summary(self.path, self.stats(), self.duration_s, self.queue_high_water)
 
     def is_recording(self, topics: Iterable[str] | None = None) -> bool:
         """True once each of ``topics`` (default: all given) is subscribed and matched

@@ -63,8 +63,10 @@ class TopicStats:
         return (self.written - 1) / ((self.last_ns - self.first_ns) * 1e-9)
 
 
-def format_summary(path, stats: Sequence[TopicStats], duration_s: float) -> str:
-    """The end-of-recording table: topic, type, count, rate, lost."""
+def format_summary(path, stats: Sequence[TopicStats], duration_s: float,
+                   queue_high_water: int | None = None) -> str:  # fmt: skip
+    """The end-of-recording table: topic, type, count, rate, lost; then, if given, the
+    writer queue's high-water mark [messages]."""
     total = sum(s.written for s in stats)
     width = max([len(s.topic) for s in stats] + [5])
     twidth = max([len(s.type or '-') for s in stats] + [4])
@@ -78,4 +80,6 @@ def format_summary(path, stats: Sequence[TopicStats], duration_s: float) -> str:
             extra += f'  ({s.received - s.written} received but not written)'
         lines.append(f'{s.topic:<{width}}  {s.type or "-":<{twidth}}  {s.written:>7}  {rate}  '
                      f'{lost}{extra}')  # fmt: skip
+    if queue_high_water is not None:
+        lines.append(f'writer queue: at most {queue_high_water} messages waiting')
     return '\n'.join(lines)
