@@ -225,7 +225,8 @@ def main(argv=None) -> int:
                 record['targets'] = json.loads(send_out.read_text())['targets']
                 o = analyse_observer(record, ends['end'])
                 o.update(servo_rate_hz=m['servo_rate_hz'], servo_missed=m['servo_missed'],
-                         cpu_loop_pct=m['cpu_loop_pct'], others_pct=m['others_pct'])
+                         cpu_loop_pct=m['cpu_loop_pct'], others_pct=m['others_pct'],
+                         cpu_pct=m['cpu_pct'])  # per process [% of a core]
                 runs.setdefault((layout, mode), []).append(o)
                 print(f'  [{loopmon.SHORT[layout]}, {mode}] observed {o["rate_hz"]:.1f} Hz; '
                       f'largest gap within 20 ms of a target: median {o["gap_median_ms"]:.2f} '
