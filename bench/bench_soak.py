@@ -53,15 +53,19 @@ each loop, the RSS of every process over time and its growth (least-squares slop
 from the second minute on: start-up allocations excluded), every goal sent and whether it
 was reached or rejected (with the servo's reason from /rosout), and every warning by kind.
 The issue's goals: 0 crashes, every valid goal reached, RSS growth <= 1 MB/h per process,
-rate within 0.5 % of a 1-min run (``--against SOAK.json``: the report of a 1-minute run of
+rate within 0.5 % of a 1-min run (``--against SOAK.json``: the report of a short run of
 the same settings; the ratio of the two servo rates, each the mean over its minutes, is
-printed). Kill anything left with the process group on every path.
+printed, and, when both runs have whole minutes after their first, the ratio of those
+means: minute 0 holds every start-up (numba, discovery, the first Cartesian target's
+terms), so a 1-minute run is all start-up; ``--minutes 2`` makes a reference with one
+minute after it). Kill anything left with the process group on every path.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import re
 import signal
@@ -441,7 +445,9 @@ def main(argv=None) -> int:
               'rss_kb': dict(rss),
               'rss_growth_kb_per_h': {k: slope_kb_per_h(v) for k, v in rss.items()},
               'loops_per_minute': loops, 'attached': attach, 'pinned': bool(plan['loop']),
-              'servo_rate_hz': mean_rate(loops.get('servo_node', []))}  # fmt: skip
+              'servo_rate_hz': mean_rate(loops.get('servo_node', [])),
+              'servo_rate_after_first_minute_hz': mean_rate_after_first_minute(
+                  loops.get('servo_node', []), args.minutes)}  # fmt: skip
     if 'recorder' in attach:
         report['recorder_queue_high_water'] = queue_high_water(logs / 'recorder_0.log')
     if args.tracemalloc is not None:
@@ -473,6 +479,11 @@ def main(argv=None) -> int:
         rate = report['servo_rate_hz']
         print(f'servo rate: {rate:.2f} Hz over {args.minutes:g} min against {base:.2f} Hz in '
               f'{args.against}: ratio {rate / base:.4f} (goal: within 0.5 %)')
+        base1 = json.loads(args.against.read_text()).get('servo_rate_after_first_minute_hz')
+        rate1 = report['servo_rate_after_first_minute_hz']
+        if base1 is not None and math.isfinite(base1) and math.isfinite(rate1):
+            print(f'servo rate after the first minute: {rate1:.2f} Hz against {base1:.2f} Hz: '
+                  f'ratio {rate1 / base1:.4f}')
     print(f'wrote {args.out}')
     return 0 if not crashes else 1
 
@@ -491,6 +502,13 @@ def mean_rate(minutes: list[dict]) -> float:
     minute left out when there are more."""
     rates = [m['rate_hz'] for m in minutes]
     rates = rates[:-1] if len(rates) > 1 else rates
+    return float(sum(rates) / len(rates)) if rates else float('nan')
+
+
+def mean_rate_after_first_minute(minutes: list[dict], run_minutes: float) -> float:
+    """The mean of the servo's rates over the whole minutes after minute 0 [Hz] (NaN if
+    there is none): the run without its start-up."""
+    rates = [m['rate_hz'] for m in minutes if 1 <= m['minute'] < int(run_minutes)]
     return float(sum(rates) / len(rates)) if rates else float('nan')
 
 
