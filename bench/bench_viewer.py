@@ -54,6 +54,7 @@ CHROMIUM, CHROMEDRIVER = '/usr/bin/chromium', '/usr/bin/chromedriver'
 PAGE_TIMEOUT_S = 300.0
 BUSY_LOOP = [sys.executable, '-c', 'while True: pass']  # the control: a load, nothing else
 SIDES = ('off', 'on', 'busy loop')
+VIEWER_HAS_ARM = 'arm from robot_description'  # the viewer's log line once it drew the arm
 
 
 # Installed before the page's own scripts (CDP Page.addScriptToEvaluateOnNewDocument): the
@@ -65,7 +66,7 @@ window.__puma560 = {};
 const mark = (k) => { if (!(k in window.__puma560)) window.__puma560[k] = performance.now(); };
 const watch = new MutationObserver(() => {
   const s = document.getElementById('puma560-status');
-  if (s && s.textContent.includes('arm from')) mark('arm');
+  if (s && (s.dataset.arm || s.textContent.includes('arm from'))) mark('arm');
   if (document.querySelector('canvas')) mark('canvas');
 });
 const begin = () => watch.observe(document.documentElement,
@@ -104,9 +105,11 @@ def page_seconds(d, url: str, stop=()) -> dict[str, float]:
     raise RuntimeError(f'{url}: the arm was not shown within {PAGE_TIMEOUT_S:g} s')
 
 
-def browser_main(url: str) -> int:
+def browser_main(url: str, after: tuple[str, str] | None = None) -> int:
     """Open ``url`` in headless Chromium, print READY (with the page's time to the arm) when
-    the arm is shown, stay."""
+    the arm is shown, stay. ``after`` (log file, text): open it only once the file holds the
+    text (the viewer's "arm from" line: a page opened on a running viewer, not one waiting
+    for the viewer's own start-up)."""
     stop = []
     signal.signal(signal.SIGINT, lambda *a: stop.append(1))
     signal.signal(signal.SIGTERM, lambda *a: stop.append(1))
@@ -118,6 +121,11 @@ def browser_main(url: str) -> int:
             if s.connect_ex((where.hostname, where.port or 80)) == 0:
                 break
         time.sleep(0.2)
+    while after is not None and not stop:
+        log = Path(after[0])
+        if log.exists() and after[1] in log.read_text(errors='replace'):
+            break
+        time.sleep(0.1)
     d = _chromium()
     try:
         marks = page_seconds(d, url, stop)
@@ -285,7 +293,9 @@ def main(argv=None) -> int:
                 extra = [('viewer', [sys.executable, '-m', 'puma560_control.viewer', '--port',
                                      str(port)]),
                          ('browser', [sys.executable, __file__, 'browser',
-                                      f'http://127.0.0.1:{port}'])]  # fmt: skip
+                                      f'http://127.0.0.1:{port}', '--after',
+                                      str(logs / f'{tag}_viewer.log'), VIEWER_HAS_ARM])]
+                # the page opened on a viewer that has the arm (its start-up is not the page's)
                 if args.no_browser:
                     extra = extra[:1]
                 log, word = ((logs / f'{tag}_viewer.log', 'live view at') if args.no_browser
@@ -349,7 +359,7 @@ def main(argv=None) -> int:
               f'Hz: ratio {busy_ratio:.4f} ({100 * (busy_ratio - 1):+.2f} %), what any load '
               'there costs the loop on this machine')  # fmt: skip
     if pages:
-        pages['viewer page (live, loop running)'] = live_pages
+        pages['viewer page (live, loop running, opened on a running viewer)'] = live_pages
         print('page shows the arm after it opens (s from the navigation start, medians; goal '
               '<= 2 s): ' + '; '.join(f'{k} {statistics.median(v):.2f} (runs '
                                        f'{", ".join(f"{x:.2f}" for x in v)})'
@@ -369,4 +379,6 @@ def main(argv=None) -> int:
 if __name__ == '__main__':
     if len(sys.argv) == 3 and sys.argv[1] == 'browser':
         sys.exit(browser_main(sys.argv[2]))
+    if len(sys.argv) == 6 and sys.argv[1] == 'browser' and sys.argv[3] == '--after':
+        sys.exit(browser_main(sys.argv[2], (sys.argv[4], sys.argv[5])))
     sys.exit(main())

@@ -293,7 +293,12 @@ def test_gizmo_release_sends_one_target_in_base_link_at_the_tool_pose():
     try:
         sent = _Recorder()
         scene = ViewerScene(server, 'live', on_target=sent)
+        assert 'data-arm=""' in scene.status.content  # no arm yet
         assert scene.set_description(URDF) is None
+        drawn = 'data-arm="robot_description, '
+        assert drawn in scene.status.content
+        scene.message('goal accepted', 'ok')  # a later line keeps saying which arm is drawn
+        assert drawn in scene.status.content and 'goal accepted' in scene.status.content
         q = np.deg2rad([10.0, -30.0, 60.0, 20.0, 45.0, 30.0])
         scene.set_state(q, 1.0)
         scene.draw()
@@ -317,6 +322,7 @@ def test_gizmo_release_sends_one_target_in_base_link_at_the_tool_pose():
         # a bad description afterwards: said on the page, the arm kept
         assert 'does not parse' in scene.set_description('<robot')
         assert scene.arm is not None and 'keeping the last arm' in scene.status_text
+        assert drawn in scene.status.content
     finally:
         server.stop()
 

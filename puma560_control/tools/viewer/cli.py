@@ -112,6 +112,16 @@ def main(argv=None) -> int:
     return _live(args, ros_args)
 
 
+def _warm_up() -> None:
+    """Parse the shipped URDF once before the page is served: the first robot_description
+    otherwise pulls in yourdfpy, trimesh and its mesh loaders (~1 s here) while the first
+    page loads on the same CPU, and the page waits for the arm."""
+    from puma560_control.tools.viewer.model import parse_description
+    from puma560_dynamics.urdf import urdf_xml
+
+    parse_description(urdf_xml())
+
+
 def _announce(args, what: str) -> None:
     print(f'viewer: {what} at {_url(args.host, args.port)} (Ctrl-C to stop)', flush=True)
 
@@ -121,6 +131,7 @@ def _live(args, ros_args) -> int:
     from puma560_control.tools.viewer.ros import ViewerNode
     from puma560_control.tools.viewer.scene import ViewerScene
 
+    _warm_up()
     try:
         server = start_server(args.host, args.port)
     except PortInUse as exc:

@@ -164,6 +164,8 @@ class ViewerNode(Node):
         err = self.scene.set_description(msg.data)
         if err:
             self.get_logger().error(err)
+        else:
+            self.get_logger().info(f'arm from {self.scene.arm_label}')
 
     def _on_state(self, data: bytes) -> None:
         js = self._joint_state(data)

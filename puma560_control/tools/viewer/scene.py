@@ -217,6 +217,7 @@ class ViewerScene:
         self._trail = None
         self._target_frame = s.add_frame('/target', axes_length=0.12, axes_radius=0.008,
                                          visible=False)  # fmt: skip
+        self.arm_label = ''  # what arm is drawn, in the status line's data-arm (for scripts)
         self.status = gui.add_html(self._status_html('waiting for robot_description' if
                                    self.mode == 'live' else 'loading'), order=0)  # fmt: skip
         with gui.add_folder('Loop health', order=1):
@@ -255,10 +256,12 @@ class ViewerScene:
         return self.time_slider, self.play
 
     # -- the page's text --------------------------------------------------------------
-    @staticmethod
-    def _status_html(text: str, kind: str = 'info') -> str:
+    def _status_html(self, text: str, kind: str = 'info') -> str:
+        """The status line; its ``data-arm`` says which arm is drawn (empty before the first),
+        whatever the line says now, so a script can tell when the page has the arm."""
         color = {'info': '#444', 'ok': '#1a7f37', 'error': '#cf222e'}[kind]
-        return (f'<div id="puma560-status" data-kind="{kind}" style="color:{color};'
+        return (f'<div id="puma560-status" data-kind="{kind}" '
+                f'data-arm="{html.escape(self.arm_label)}" style="color:{color};'
                 f'font-size:0.85em">{html.escape(text)}</div>')  # fmt: skip
 
     def message(self, text: str, kind: str = 'info') -> None:
@@ -291,6 +294,7 @@ class ViewerScene:
             self.controls.set_limits(self._limits)
         self._frame_camera(urdf)
         self._apply_visibility()
+        self.arm_label = f'robot_description, {len(urdf.link_map)} links'
         self.message(f'arm from robot_description ({len(urdf.link_map)} links)', 'ok')
         return None
 
