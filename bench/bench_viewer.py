@@ -24,7 +24,9 @@ beside what the viewer and the browser cost it.
 The page's time to the arm (the issue's "page shows the arm after it opens"), by the page's
 own clock from the navigation's start to the status line saying the arm is built: before the
 rounds, with no loop running, the viewer's page (replaying a recording) alternated with its
-floor, an empty viser page with only that status line; and live, in each run with the browser.
+floor, an empty viser page with only that status line; and live, in each run with the browser,
+opened once the viewer has drawn the arm. Every browser runs on the CPUs the live one has
+(the rest, as the demo pins), so that the three compare like for like.
 
 One run's numbers on a shared machine: nothing passes or fails on time. Prints the medians
 of each side and their ratio; writes ``bench/out/viewer.json``. ``bench_viewer.py browser
@@ -155,9 +157,19 @@ def page_floor(rounds: int, prefix=()) -> dict[str, list[float]]:
     """The page's time to the arm with no loop running, against its floor: an empty viser page
     (one status line, no scene) and the viewer replaying a recording (the same page as live,
     without a ROS graph), alternated ``rounds`` times, one fresh browser each; seconds by the
-    page's clock (:func:`page_seconds`)."""
+    page's clock (:func:`page_seconds`). The browser runs on the CPUs of ``prefix`` (a
+    ``taskset -c CPUS`` prefix), as the live page's browser does: a browser on both CPUs of
+    this machine loads the empty viser page in 2.0 s, on one in 3.2-3.4 s."""
     import subprocess
     import tempfile
+
+    if prefix:  # chromedriver and chromium inherit this process's CPUs
+        before = os.sched_getaffinity(0)
+        os.sched_setaffinity(0, [int(c) for c in prefix[-1].split(',')])
+        try:
+            return page_floor(rounds)
+        finally:
+            os.sched_setaffinity(0, before)
 
     rec = Path(tempfile.mkdtemp(prefix='viewer_floor_')) / 'rec.mcap'
     _replay_recording(rec)
