@@ -247,6 +247,15 @@ def _state(state) -> CartesianState:
                           real_vector(a, 'state acceleration', 6))  # fmt: skip
 
 
+def _trajectory(target: PoseTarget, t0: float, s0: CartesianState, axes: PathAxes,
+                profile: JerkProfile, branch: Branch) -> CartesianTrajectory:  # fmt: skip
+    """The trajectory of a path's profile from the start state s0 (copied) at t0 [s]:
+    what planning and :meth:`CartesianPlanner.rebuild` both make."""
+    start = CartesianState(s0.position.copy(), s0.orientation.copy(), s0.velocity.copy(),
+                           s0.acceleration.copy())  # fmt: skip
+    return CartesianTrajectory(t0, start, target, profile, axes.Qp, axes.Qo, branch)
+
+
 def _frame_along(u: np.ndarray) -> np.ndarray:
     """A rotation (3, 3) whose first column is the unit vector along u (identity for u ~ 0)."""
     n = float(np.linalg.norm(u))
@@ -598,11 +607,8 @@ class CartesianPlanner:
             raise ValueError(f'path must be a PathPlan, got {type(path).__name__}')
         if not isinstance(path.profile, JerkProfile):
             raise ValueError(f'the PathPlan has no profile, got {type(path.profile).__name__}')
-        s0 = _state(start)
-        start = CartesianState(s0.position.copy(), s0.orientation.copy(), s0.velocity.copy(),
-                               s0.acceleration.copy())  # fmt: skip
-        traj = CartesianTrajectory(start_time, start, target, path.profile, path.axes.Qp,
-                                   path.axes.Qo, path.branch)  # fmt: skip
+        traj = _trajectory(target, start_time, _state(start), path.axes, path.profile,
+                           path.branch)  # fmt: skip
         traj.slowdown = path.slowdown
         traj.path_t, traj.path_q, traj.min_measures = path.path_t, path.path_q, path.min_measures
         return traj
@@ -617,7 +623,6 @@ class CartesianPlanner:
 
     def _profile_of(self, target: PoseTarget, t0: float, s0: CartesianState, axes: PathAxes,
                     lim: CartesianLimits, branch: Branch) -> CartesianTrajectory:  # fmt: skip
-        Qp, Qo = axes.Qp, axes.Qo
         inp = ruckig.InputParameter(6)
         inp.current_position = [0.0] * 6
         inp.current_velocity = axes.velocity
@@ -642,9 +647,7 @@ class CartesianPlanner:
             profile = JerkProfile.from_ruckig(profile)  # sampled by our kernel from here on
         except ValueError as exc:
             raise PoseRejected('planning', f'ruckig gave a profile not ours: {exc}') from None
-        start = CartesianState(s0.position.copy(), s0.orientation.copy(), s0.velocity.copy(),
-                               s0.acceleration.copy())  # fmt: skip
-        return CartesianTrajectory(t0, start, target, profile, Qp, Qo, branch)
+        return _trajectory(target, t0, s0, axes, profile, branch)
 
     def _check_path(self, traj: CartesianTrajectory, q0: np.ndarray) -> float:
         """Raise PoseRejected for a path out of reach, too near a singularity, jumping or

@@ -92,7 +92,8 @@ class JerkProfile:
     """
     A jerk-limited profile of n axes (module docstring): ``table`` (n, :data:`ROW`) float64,
     ``duration`` [s]. :meth:`from_ruckig` copies a ruckig Trajectory; :meth:`at_time` samples.
-    Plain values: a planning process sends ``(table, duration)`` (:meth:`parts`).
+    Plain values: a planning process sends it in its PathPlan (pickled: the table and the
+    duration).
     """
 
     __slots__ = ('table', 'duration')
@@ -122,9 +123,6 @@ class JerkProfile:
             rows.append([b.duration, *b.t, *b.j, *b.a, *b.v, *b.p, *np.cumsum(p.t), *p.j,
                          *p.a, *p.v, *p.p])  # fmt: skip
         return cls(np.array(rows), trajectory.duration)
-
-    def parts(self) -> tuple[np.ndarray, float]:
-        return self.table, self.duration
 
     def at_time(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(position, rate, acceleration) (n,) each at t [s] from the start."""
