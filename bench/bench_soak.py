@@ -475,11 +475,12 @@ def main(argv=None) -> int:
         print(f'Python heap of {name} (tracemalloc):')
         print('\n'.join('  ' + line for line in lines))
     if args.against is not None:
-        base = json.loads(args.against.read_text()).get('servo_rate_hz')
+        reference = json.loads(args.against.read_text())
+        base = reference.get('servo_rate_hz')
         rate = report['servo_rate_hz']
         print(f'servo rate: {rate:.2f} Hz over {args.minutes:g} min against {base:.2f} Hz in '
               f'{args.against}: ratio {rate / base:.4f} (goal: within 0.5 %)')
-        base1 = json.loads(args.against.read_text()).get('servo_rate_after_first_minute_hz')
+        base1 = reference.get('servo_rate_after_first_minute_hz')
         rate1 = report['servo_rate_after_first_minute_hz']
         if base1 is not None and math.isfinite(base1) and math.isfinite(rate1):
             print(f'servo rate after the first minute: {rate1:.2f} Hz against {base1:.2f} Hz: '

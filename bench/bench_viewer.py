@@ -37,6 +37,7 @@ stays until SIGINT/SIGTERM).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import re
@@ -163,14 +164,6 @@ def page_floor(rounds: int, prefix=()) -> dict[str, list[float]]:
     import subprocess
     import tempfile
 
-    if prefix:  # chromedriver and chromium inherit this process's CPUs
-        before = os.sched_getaffinity(0)
-        os.sched_setaffinity(0, [int(c) for c in prefix[-1].split(',')])
-        try:
-            return page_floor(rounds)
-        finally:
-            os.sched_setaffinity(0, before)
-
     rec = Path(tempfile.mkdtemp(prefix='viewer_floor_')) / 'rec.mcap'
     _replay_recording(rec)
     out = {'empty viser page': [], 'viewer page (replay)': []}
@@ -184,7 +177,8 @@ def page_floor(rounds: int, prefix=()) -> dict[str, list[float]]:
                                  stderr=subprocess.DEVNULL, start_new_session=True)
             try:
                 _wait_port(port, p)
-                d = _chromium()
+                with _on_cpus_of(prefix):  # chromedriver and chromium inherit our CPUs
+                    d = _chromium()
                 try:
                     out[name].append(page_seconds(d, f'http://127.0.0.1:{port}')['arm'])
                 finally:
@@ -193,6 +187,19 @@ def page_floor(rounds: int, prefix=()) -> dict[str, list[float]]:
                 os.killpg(p.pid, signal.SIGKILL)
                 p.wait()
     return out
+
+
+@contextlib.contextmanager
+def _on_cpus_of(prefix):
+    """This process on the CPUs of a ``taskset -c CPUS`` prefix for the block (unchanged for
+    an empty prefix), then back where it was."""
+    before = os.sched_getaffinity(0)
+    if prefix:
+        os.sched_setaffinity(0, [int(c) for c in prefix[-1].split(',')])
+    try:
+        yield
+    finally:
+        os.sched_setaffinity(0, before)
 
 
 def _wait_port(port: int, proc, timeout: float = 120.0) -> None:
