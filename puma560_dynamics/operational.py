@@ -71,7 +71,14 @@ from numba import njit
 from ._inputs import finite_array
 from ._jit import kernel
 from .rotations import orientation_error_k, quat_from_matrix_k
-from .tool_kinematics import ToolKinematics, _chain, _tool_point
+from .tool_kinematics import (
+    ToolKinematics,
+    _chain,
+    _fk_into,
+    _jacobian_into,
+    _jdot_terms_into,
+    _tool_point,
+)
 
 __all__ = [
     'SingularityThresholds',
@@ -226,13 +233,139 @@ def task_terms(kin: ToolKinematics, A, q, onset: SingularityThresholds = DAMPING
     """
     if not isinstance(kin, ToolKinematics):
         raise ValueError(f'kin must be a ToolKinematics, got {type(kin).__name__}')
-    q = finite_array(q, 'q', (6,))
-    _, J, D, E = kin.jacobian_terms(q)
-    s = kin.singularity(q)
-    measures = np.array([s.wrist, s.elbow, s.shoulder])
-    delta2 = damping_schedule(measures, onset, max_damping)
-    Lam, Jbar = robust_lambda(A, J, delta2)
+    q, A = _f64(q, 'q', (6,)), _f64(A, 'A', (6, 6))
+    o = np.asarray(onset, dtype=np.float64)
+    if o.shape != (3,) or not np.isfinite(o).all() or np.any(o <= 0.0):
+        raise ValueError(f'onset must be 3 finite values > 0, got {onset}')
+    if not math.isfinite(max_damping) or max_damping < 0.0:
+        raise ValueError(f'max_damping must be >= 0, got {max_damping}')
+    J, Jbar, Lam = np.empty((6, 6)), np.empty((6, 6)), np.empty((6, 6))
+    D, E, measures = np.empty((6, 15)), np.empty((6, 6)), np.empty(3)
+    status, delta2 = _task_terms_into(kin.geometry, kin.tool, A, q, o, float(max_damping),
+                                      J, D, E, Lam, Jbar, measures)  # fmt: skip
+    if status == 3:  # not finite: the message of finite_array
+        finite_array(q, 'q', (6,))
+        finite_array(A, 'A', (6, 6))
+    if status == 1:
+        raise ValueError('A is not positive definite')
+    if status == 2:
+        raise ValueError('J A^-1 J^T is singular: damping > 0 is needed here')
     return TaskTerms(q.copy(), J, Jbar, Lam, D, E, measures, delta2)
+
+
+def _f64(x, name: str, shape: tuple[int, ...]) -> np.ndarray:
+    """x as a C-contiguous float64 array of ``shape`` (its values checked by the caller's
+    kernel), or ValueError naming ``name`` (:func:`finite_array`)."""
+    if type(x) is np.ndarray and x.dtype == np.float64 and x.shape == shape \
+            and x.flags.c_contiguous:  # fmt: skip
+        return x
+    return np.ascontiguousarray(finite_array(x, name, shape))
+
+
+# -- task_terms compiled (one call: 107 -> ~10 us; the same arithmetic as the numpy path of
+# damping_schedule and robust_lambda, with the 6 x 6 Cholesky factors and triangular solves
+# written out, so it agrees with it to rounding, not to the bit: test_operational) ------------
+
+
+@kernel
+def _cholesky6(S, L):
+    """L (6, 6) <- the lower Cholesky factor of S (6, 6) symmetric; False if S is not
+    positive definite (a pivot <= 0 or not finite)."""
+    for j in range(6):
+        d = S[j, j]
+        for k in range(j):
+            d -= L[j, k] * L[j, k]
+        if not d > 0.0:
+            return False
+        ljj = math.sqrt(d)
+        L[j, j] = ljj
+        for i in range(j + 1, 6):
+            v = S[i, j]
+            for k in range(j):
+                v -= L[i, k] * L[j, k]
+            L[i, j] = v / ljj
+        for i in range(j):
+            L[i, j] = 0.0
+    return True
+
+
+@njit(cache=True)
+def _task_terms_into(g, tool, A, q, onset, max_damping, J, D, E, Lam, Jbar, meas):
+    """J, D, E (:meth:`ToolKinematics.jacobian_terms`), measures (wrist, elbow, shoulder),
+    delta^2 (:func:`damping_schedule`), Lambda_delta and Jbar (:func:`robust_lambda`) at q.
+    Returns (status, delta^2): 0, 1 (A not positive definite), 2 (J A^-1 J^T singular and
+    delta = 0), 3 (A or q not finite)."""
+    for i in range(6):
+        if not np.isfinite(q[i]):
+            return 3, 0.0
+        for j in range(6):
+            if not np.isfinite(A[i, j]):
+                return 3, 0.0
+    T = np.empty((4, 4))
+    zs, o3, o4, p = _fk_into(g, tool, q, T)
+    _jacobian_into(zs, o3, o4, p, J)
+    _jdot_terms_into(zs, o3, o4, p, D, E)
+    signed = _chain(g, q)[6]
+    meas[0] = abs(signed[2])
+    meas[1] = abs(signed[1]) / math.sqrt(g[1] * g[1] + g[4] * g[4])
+    meas[2] = abs(signed[0])
+    level = min(meas[0] / onset[0], meas[1] / onset[1], meas[2] / onset[2])
+    level = min(1.0, max(0.0, level))
+    delta2 = max_damping * max_damping * (1.0 - level * level)
+    L = np.empty((6, 6))
+    if not _cholesky6(A, L):
+        return 1, delta2
+    M = np.empty((6, 6))  # L^-1 J^T (forward substitution, column by column)
+    for c in range(6):
+        for i in range(6):
+            v = J[c, i]
+            for k in range(i):
+                v -= L[i, k] * M[k, c]
+            M[i, c] = v / L[i, i]
+    Li = np.empty((6, 6))  # J A^-1 J^T = M^T M
+    for i in range(6):
+        for j in range(6):
+            v = 0.0
+            for k in range(6):
+                v += M[k, i] * M[k, j]
+            Li[i, j] = v
+    if delta2 > 0.0:  # damping_weights: the mean diagonal of each block, before the damping
+        nv = (Li[0, 0] + Li[1, 1] + Li[2, 2]) / 3.0
+        nw = (Li[3, 3] + Li[4, 4] + Li[5, 5]) / 3.0
+        for i in range(3):
+            Li[i, i] += delta2 * nv
+            Li[i + 3, i + 3] += delta2 * nw
+    Lc = np.empty((6, 6))
+    if not _cholesky6(Li, Lc):
+        return 2, delta2
+    W = np.zeros((6, 6))  # Lc^-1 (lower triangular)
+    for c in range(6):
+        W[c, c] = 1.0 / Lc[c, c]
+        for i in range(c + 1, 6):
+            v = 0.0
+            for k in range(c, i):
+                v -= Lc[i, k] * W[k, c]
+            W[i, c] = v / Lc[i, i]
+    for i in range(6):  # Lambda = Lc^-T Lc^-1 = W^T W
+        for j in range(6):
+            v = 0.0
+            for k in range(max(i, j), 6):
+                v += W[k, i] * W[k, j]
+            Lam[i, j] = v
+    X = np.empty((6, 6))  # L^-T M = A^-1 J^T (back substitution)
+    for c in range(6):
+        for i in range(5, -1, -1):
+            v = M[i, c]
+            for k in range(i + 1, 6):
+                v -= L[k, i] * X[k, c]
+            X[i, c] = v / L[i, i]
+    for i in range(6):  # Jbar = A^-1 J^T Lambda
+        for j in range(6):
+            v = 0.0
+            for k in range(6):
+                v += X[i, k] * Lam[k, j]
+            Jbar[i, j] = v
+    return 0, delta2
 
 
 _PJ = np.array([0, 0, 0, 0, 0, 1, 1, 1, 1, 2, 2, 2, 3, 3, 4])

@@ -107,6 +107,67 @@ def test_robust_lambda_without_damping_is_exact():
         np.testing.assert_allclose(tt.Lambda, Lam, rtol=0, atol=bound(A, J, exact))
 
 
+def _numpy_task_terms(A, q):
+    """task_terms by the module's numpy functions (jacobian_terms, singularity,
+    damping_schedule, robust_lambda): the path task_terms' compiled kernel replaced."""
+    _, J, D, E = KIN.jacobian_terms(q)
+    s = KIN.singularity(q)
+    measures = np.array([s.wrist, s.elbow, s.shoulder])
+    delta2 = damping_schedule(measures)
+    return (J, D, E, measures, delta2, *robust_lambda(A, J, delta2))
+
+
+def test_compiled_task_terms_equal_the_numpy_path():
+    """task_terms (one compiled call) against the same terms from the numpy functions: J,
+    D, E, the measures and delta^2 to the bit; Lambda_delta and Jbar to the conditioning
+    bound, at regular states, inside the damping onset and at the singularities."""
+    rng = np.random.default_rng(7)
+    states = [q for q, _, _ in regular_states(30, seed=5)]
+    states += [np.concatenate([rng.uniform(-2.0, 2.0, 4), [rng.uniform(-0.15, 0.15)],
+                               rng.uniform(-2.0, 2.0, 1)]) for _ in range(60)]  # fmt: skip
+    states += [SINGULAR[k] + eps for k in SINGULAR for eps in (0.0, 1e-9, 1e-4)]
+    damped = 0
+    for model in MODELS:
+        for q in states:
+            A = model.A(q)
+            J, D, E, measures, delta2, Lam, Jbar = _numpy_task_terms(A, q)
+            tt = task_terms(KIN, A, q)
+            for got, want in ((tt.J, J), (tt.D, D), (tt.E, E), (tt.measures, measures)):
+                assert np.array_equal(got, want)
+            assert tt.damping == delta2
+            damped += delta2 > 0.0
+            n = damping_weights(lambda_inverse(A, J))
+            kappa = np.linalg.cond(lambda_inverse(A, J) + delta2 * np.diag(n))
+            tol = 1e-13 * kappa
+            np.testing.assert_allclose(tt.Lambda, Lam, rtol=0, atol=tol * np.abs(Lam).max())
+            np.testing.assert_allclose(tt.Jbar, Jbar, rtol=0, atol=tol * np.abs(Jbar).max())
+            np.testing.assert_array_equal(tt.Lambda, tt.Lambda.T)
+    assert damped > 100  # the damped branch is exercised, not only delta = 0
+
+
+def test_task_terms_bad_input():
+    q = np.deg2rad([0.0, -30.0, 60.0, 0.0, 45.0, 0.0])
+    A = MODELS[0].A(q)
+    with pytest.raises(ValueError, match='q contains NaN'):
+        task_terms(KIN, A, np.full(6, np.nan))
+    with pytest.raises(ValueError, match='A contains NaN'):
+        task_terms(KIN, np.full((6, 6), np.inf), q)
+    with pytest.raises(ValueError, match=r'q must have shape \(6,\)'):
+        task_terms(KIN, A, np.zeros(5))
+    with pytest.raises(ValueError, match='A is not positive definite'):
+        task_terms(KIN, -A, q)
+    with pytest.raises(ValueError, match='damping > 0'):
+        task_terms(KIN, A, np.zeros(6), max_damping=0.0)
+    with pytest.raises(ValueError, match='onset'):
+        task_terms(KIN, A, q, onset=(0.0, 1.0, 1.0))
+    # lists and non-contiguous rows are taken as arrays
+    Q = np.tile(q, (2, 1)).T.copy().T  # (2, 6) in Fortran order: rows not contiguous
+    assert not Q[0].flags.c_contiguous
+    np.testing.assert_array_equal(task_terms(KIN, A, Q[0]).Lambda, task_terms(KIN, A, q).Lambda)
+    np.testing.assert_array_equal(task_terms(KIN, A.tolist(), list(q)).Jbar,
+                                  task_terms(KIN, A, q).Jbar)
+
+
 def test_damping_schedule():
     onset = np.asarray(DAMPING_ONSET)
     assert damping_schedule(onset * 1.5) == 0.0
