@@ -53,7 +53,8 @@ def check_port(host: str, port: int) -> None:
 
 
 def start_server(host: str, port: int):
-    """A viser server on exactly host:port (PortInUse otherwise)."""
+    """A viser server on exactly host:port (PortInUse otherwise), its page already
+    compressed (:func:`warm_page`)."""
     import viser
 
     check_port(host, port)
@@ -61,7 +62,28 @@ def start_server(host: str, port: int):
     if server.get_port() != port:  # taken between the check and the bind
         server.stop()
         raise PortInUse(f'port {port} on {host} is in use: choose another with --port')
+    warm_page(host, port)
     return server
+
+
+def warm_page(host: str, port: int, timeout: float = 10.0) -> bool:
+    """Ask the server for its page once, gzip accepted, and drop the answer: viser gzips its
+    819 kB client page on the first request (40-80 ms here, more with the CPUs busy) and
+    keeps it, so the first browser gets it at once. False if the request failed (nothing
+    else depends on it)."""
+    import urllib.request
+
+    if ':' in host:  # IPv6
+        url = f'http://[{"::1" if host == "::" else host}]:{port}/'
+    else:
+        url = f'{_url(host, port)}/'
+    try:
+        req = urllib.request.Request(url, headers={'Accept-Encoding': 'gzip'})
+        with urllib.request.urlopen(req, timeout=timeout) as r:
+            r.read()
+        return True
+    except OSError:
+        return False
 
 
 def _tool(values) -> np.ndarray:
