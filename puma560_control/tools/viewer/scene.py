@@ -91,11 +91,28 @@ def orientation_setter(handle) -> Callable:
     return direct
 
 
+def _one_color(mesh) -> tuple[float, float, float, float] | None:
+    """The mesh's colour (r, g, b, a in 0..1) if it has one colour throughout (a URDF
+    visual's ``<material>``), else None."""
+    visual = getattr(mesh, 'visual', None)
+    if getattr(visual, 'kind', None) not in ('face', 'vertex'):
+        return None
+    colors = visual.face_colors if visual.kind == 'face' else visual.vertex_colors
+    colors = np.asarray(colors)
+    if colors.size == 0 or not (colors == colors[0]).all():
+        return None
+    return tuple(float(c) / 255.0 for c in colors[0])
+
+
 class ArmModel:
     """
     One arm drawn from a parsed URDF (yourdfpy, :func:`model.parse_description`) under the
     scene node ``root``: a frame per link nested along the chain, the visual meshes in them
-    (their own colours, or ``rgba`` for all). :meth:`show` poses it: a revolute or
+    (their own colours, or ``rgba`` for all). A mesh of one colour (every URDF primitive
+    with a ``<material>``) goes to the page as vertices and faces, flat shaded as the glTF
+    it replaces: the browser draws it in the frame that builds it, where a glTF is parsed
+    asynchronously and its own shader compiled first (~1 s later on a software renderer);
+    any other mesh as glTF. :meth:`show` poses it: a revolute or
     continuous joint's frame is its origin rotated about its axis, so a configuration moves
     only the six joint frames' orientations (viser's URDF helper recomputes and resends
     every frame's full pose through the URDF's scene graph, ten times the cost).
@@ -132,11 +149,14 @@ class ArmModel:
             m = mesh.copy()
             m.apply_transform(urdf.get_transform(geom, link))
             name = f'{paths[link]}/{geom}'
-            if rgba is None:
+            color = rgba if rgba is not None else _one_color(m)
+            if color is None:  # textured, or colours per face: glTF keeps them
                 self._meshes.append(scene.add_mesh_trimesh(name, m))
             else:
-                self._meshes.append(scene.add_mesh_simple(name, m.vertices, m.faces,
-                                                          color=rgba[:3], opacity=rgba[3]))
+                self._meshes.append(scene.add_mesh_simple(
+                    name, m.vertices, m.faces, color=tuple(color[:3]),
+                    opacity=None if color[3] >= 1.0 else float(color[3]),
+                    flat_shading=rgba is None))  # fmt: skip
         self._last = None
 
     def show(self, q, resolution: float = 1e-4) -> bool:
