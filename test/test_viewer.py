@@ -115,10 +115,12 @@ class _FakeScene:
         return h
 
     def add_mesh_trimesh(self, name, mesh):
-        return _FakeHandle()
+        self.nodes[name] = _FakeHandle(kind='glb')
+        return self.nodes[name]
 
     def add_mesh_simple(self, name, vertices, faces, **kw):
-        return _FakeHandle()
+        self.nodes[name] = _FakeHandle(kind='simple', vertices=vertices, faces=faces, **kw)
+        return self.nodes[name]
 
 
 def _pose(position, wxyz) -> np.ndarray:
@@ -152,6 +154,46 @@ def test_arm_model_poses_the_links_as_the_kinematics():
             h = fake.nodes[path]
             T = T @ _pose(h.position, h.wxyz)
         np.testing.assert_allclose(T, kin.fk(q), atol=1e-9)  # float round-off only
+
+
+def test_arm_meshes_of_one_colour_go_as_vertices_and_faces():
+    """The URDF's primitives (one colour each) reach the page as vertices and faces in their
+    own colour, flat shaded (drawn in the frame that builds them, no glTF to parse); the
+    ghost in its colour, translucent; a mesh of several colours stays glTF."""
+    import trimesh
+
+    from puma560_control.tools.viewer.scene import GHOST_RGBA, ArmModel, _one_color
+
+    urdf = parse_description(URDF)
+    fake = _FakeScene()
+    ArmModel(SimpleNamespace(scene=fake), urdf, '/arm')
+    ArmModel(SimpleNamespace(scene=fake), urdf, '/ghost', GHOST_RGBA)
+    meshes = {k: h for k, h in fake.nodes.items() if hasattr(h, 'kind')}
+    arm = [h for k, h in meshes.items() if k.startswith('/arm/')]
+    ghost = [h for k, h in meshes.items() if k.startswith('/ghost/')]
+    assert len(arm) == len(ghost) == len(urdf.scene.geometry)
+    colours = {tuple(np.asarray(m.visual.face_colors[0][:3]) / 255.0)
+               for m in urdf.scene.geometry.values()}  # fmt: skip
+    assert all(h.kind == 'simple' and h.flat_shading and h.opacity is None for h in arm)
+    assert {h.color for h in arm} == colours
+    assert all(h.kind == 'simple' and not h.flat_shading and h.opacity == GHOST_RGBA[3]
+               and h.color == GHOST_RGBA[:3] for h in ghost)  # fmt: skip
+    two = trimesh.creation.box()
+    two.visual.face_colors[:6] = (255, 0, 0, 255)
+    assert _one_color(two) is None
+    assert _one_color(trimesh.creation.box()) is None  # no colour given: glTF's default
+    one = trimesh.creation.box()
+    one.visual.face_colors = (51, 102, 153, 255)
+    assert _one_color(one) == (0.2, 0.4, 0.6, 1.0)
+
+
+def test_warm_page_is_best_effort():
+    from puma560_control.tools.viewer.cli import warm_page
+
+    with socket.socket() as s:  # a port nobody serves
+        s.bind(('127.0.0.1', 0))
+        port = s.getsockname()[1]
+    assert warm_page('127.0.0.1', port, timeout=2.0) is False
 
 
 def test_direct_orientation_is_what_the_public_setter_sends():
