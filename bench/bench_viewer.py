@@ -96,6 +96,8 @@ if (document.documentElement) begin(); else document.addEventListener('readystat
 # draws the arm once they hold ARM_INDICES as a multiset (one indexed draw per URDF visual, its
 # faces x 3: :func:`arm_index_counts`, the same meshes ArmModel sends). 'first_frame': the
 # first frame that draws anything (the empty viser page's only frame mark: it has no arm).
+# The ghost (the reference, translucent) is the same meshes: a frame with both has each count
+# twice (drawn_arm_counts); either alone would pass, and both come in the same first batch.
 # window.__puma560_gl: the drawn frame's draw calls and indices, the frames counted to it, and
 # (log) the first 40 frames' [ms, draw calls, indices, how many of the arm's meshes they drew].
 # Once drawn, the wrappers only pass the calls on.
@@ -136,6 +138,8 @@ _GL_MARKS = """
           if (G.log.length < 40) G.log.push([performance.now(), cur.calls, cur.indices, found]);
           if (all) {
             mark('drawn'); G.drawn_calls = cur.calls; G.drawn_indices = cur.indices; done = true;
+            G.drawn_arm_counts = {};  // how often each of the arm's counts was drawn (the ghost)
+            for (const n of need.keys()) G.drawn_arm_counts[n] = cur.counts.get(n);
           }
         }
       }
