@@ -507,6 +507,11 @@ def test_the_process_leaves_the_cpu_its_parent_is_pinned_to():
             time.sleep(0.01)
         assert os.sched_getscheduler(free.pid) == os.SCHED_IDLE
         assert os.sched_getscheduler(pinned.pid) == os.SCHED_OTHER
+        # the policy is a thread's: the child has no other thread that would keep the normal
+        # one (numpy's and scipy's OpenBLAS start a worker per further CPU unless told not to)
+        for w in workers:
+            threads = os.listdir(f'/proc/{w.pid}/task')
+            assert threads == [str(w.pid)], f'the planning process runs {len(threads)} threads'
     finally:
         os.sched_setaffinity(0, mine)
         for w in workers:

@@ -243,6 +243,21 @@ def serve(conn, after_first: Callable[[], None] | None = None) -> None:
 
 
 # -- the parent's end --------------------------------------------------------------------
+# The BLAS libraries' own threads: numpy's and scipy's OpenBLAS each start a worker thread
+# per further CPU at import, and a worker that got work spins for a while before it sleeps.
+# SCHED_IDLE (run_in_background) is per thread: it lowered the child's main thread only,
+# and its two OpenBLAS workers (normal priority) took the CPU from arm_sim's tick while a
+# target was planned: three processes, unpinned, the largest command gap within 20 ms of
+# a streamed target came from an arm_sim tick 2-4 ms late in most windows (a trace of the
+# ticks, the servo's periods and the planning steps). The child computes on one thread.
+SINGLE_THREADED = {'OPENBLAS_NUM_THREADS': '1', 'OMP_NUM_THREADS': '1', 'MKL_NUM_THREADS': '1'}
+
+
+def child_env() -> dict[str, str]:
+    """The planning process's environment: the parent's, its BLAS single-threaded."""
+    return {**os.environ, **SINGLE_THREADED}
+
+
 class PlanWorker:
     """The parent's end (module docstring). ``plan`` and ``plan_from`` are called from one
     thread at a time (a lock serialises callers); ``close`` from any.
@@ -260,7 +275,7 @@ class PlanWorker:
         try:
             self._proc = subprocess.Popen(
                 [sys.executable, '-m', __name__, str(theirs.fileno())],
-                pass_fds=(theirs.fileno(),), stdin=subprocess.DEVNULL)
+                pass_fds=(theirs.fileno(),), stdin=subprocess.DEVNULL, env=child_env())
         except BaseException:
             mine.close()
             raise
