@@ -4,7 +4,7 @@ targets, per process layout, in real time, measured as a user would: one outside
 of ``effort_commands``.
 
     .venv/bin/python bench/bench_cartesian_rate.py [--quick] [--layouts N ...] [--repeats 3]
-        [--pin]
+        [--pin] [--single]
 
 Each run is one layout of :data:`loopmon.LAYOUTS` with the shipped config/puma560.yaml and
 the monitor's motion (:data:`loopmon.MOTION`: from the zero pose to the standard target in
@@ -18,8 +18,12 @@ planning process in real time) and swaps in a new path every 0.1 s. (Two process
 that the observer does the same work in both modes: one that published the targets itself
 would stamp the commands arriving during its publish late, in Cartesian mode only.)
 In ``joint`` mode the streamer records the same schedule without sending: the windows without a
-target. Modes and layouts are interleaved round by round (each sees the same noise);
-figures are medians over ``--repeats`` runs.
+target. ``--single`` adds a third mode per round, ``single``: the first target only, then
+none, so that the same windows hold a Cartesian motion (the tool holding the target's pose
+under the operational law) with no target arriving: Cartesian mode's own cost, apart from
+the arrivals' (session 7: three processes 1.33-1.41 ms against joint mode's 1.33-1.34 and
+1.94-2.38 after streamed targets, docs/REALTIME.md). Modes and layouts are interleaved
+round by round (each sees the same noise); figures are medians over ``--repeats`` runs.
 
 Reported per layout and mode, over the segment from ``--start-s`` + 0.5 s to the end of the
 window: the command rate the observer saw [Hz]; the ratio Cartesian / joint; for each
@@ -48,13 +52,14 @@ from benchutil import BIN, CONFIG, OUT, isolate_ros, machine_info, machine_line 
 
 WINDOW_AFTER_S = 0.020  # [s] after a target's arrival
 MODES = ('joint', 'cartesian')
+ALL_MODES = (*MODES, 'single')  # --single: one target, then none (the control)
 
 
 # -- the observer process --------------------------------------------------------------------
 def observe_main(argv: list[str]) -> int:
     ap = argparse.ArgumentParser(prog='bench_cartesian_rate.py observe')
     ap.add_argument('--out', required=True)
-    ap.add_argument('--mode', choices=MODES, required=True)
+    ap.add_argument('--mode', choices=ALL_MODES, required=True)
     ap.add_argument('--start-s', type=float, default=3.0)
     ap.add_argument('--target-period-s', type=float, default=0.1)
     ap.add_argument('--role', choices=('observe', 'stream'), default='observe',
@@ -114,7 +119,7 @@ def observe_main(argv: list[str]) -> int:
             k = len(sent)
             due = goal[0] + args.start_s + k * args.target_period_s
             if time.monotonic() >= due:
-                if args.mode == 'cartesian':
+                if args.mode == 'cartesian' or (args.mode == 'single' and k == 0):
                     pose_pub.publish(pose_msg(p0 + [0.0, 0.0, -0.02 * ((k + 1) % 2)], o0))
                 sent.append(time.monotonic())
     finally:
@@ -173,6 +178,9 @@ def main(argv=None) -> int:
     ap.add_argument('--layouts', type=int, nargs='+', help='indices into loopmon.LAYOUTS')
     ap.add_argument('--repeats', type=int, default=3, help='runs per configuration (3)')
     ap.add_argument('--duration', type=float, help='window per run [s] (10)')
+    ap.add_argument('--single', action='store_true',
+                    help='a third mode per round: one target at --start-s, then none (a '
+                         'Cartesian motion without arrivals: the windows without a target)')
     ap.add_argument('--pin', action='store_true',
                     help="pinned as make demo pins: the loop's nodes on the last CPU, "
                          'dynamics_node and the observer on the others')
@@ -205,10 +213,11 @@ def main(argv=None) -> int:
         print('  pinned: ' + (', '.join(f'{n} on CPU {v["cpu_affinity"]}' for n, v in
                                         pins.items()) + ', the observer with dynamics_node'
                               if pins else 'no (one CPU)'), flush=True)  # fmt: skip
+    modes = ALL_MODES if args.single else MODES
     runs: dict[tuple[str, str], list[dict]] = {}
     for r in range(repeats):
         for layout in layouts:
-            for mode in MODES:
+            for mode in modes:
                 tag = f'r{r}_{loopmon.SHORT[layout].replace(" ", "_")}_{mode}'
                 obs_out = logs / f'{tag}_observer.json'
                 send_out = logs / f'{tag}_streamer.json'
@@ -239,15 +248,21 @@ def main(argv=None) -> int:
     for layout in layouts:
         med = {mode: {k: float(np.nanmedian([r[k] for r in runs[(layout, mode)]]))
                       for k, v in runs[(layout, mode)][0].items()
-                      if isinstance(v, int | float)} for mode in MODES}  # fmt: skip
+                      if isinstance(v, int | float)} for mode in modes}  # fmt: skip
         ratio = med['cartesian']['rate_hz'] / med['joint']['rate_hz']
         table[loopmon.SHORT[layout]] = {'median': med, 'ratio': ratio,
-                                        'runs': {m: runs[(layout, m)] for m in MODES}}
+                                        'runs': {m: runs[(layout, m)] for m in modes}}
         print(f'{loopmon.SHORT[layout]} | {med["joint"]["rate_hz"]:.1f} | '
               f'{med["cartesian"]["rate_hz"]:.1f} | {ratio:.3f} | '
               f'{med["joint"]["gap_median_ms"]:.2f} / {med["cartesian"]["gap_median_ms"]:.2f}, '
               f'{med["joint"]["gap_max_ms"]:.2f} / {med["cartesian"]["gap_max_ms"]:.2f} | '
               f'{1.0 + floor["dev_p99_pct"] / 100.0:.2f}')  # fmt: skip
+        if 'single' in med:
+            sm = med['single']
+            print(f'  {loopmon.SHORT[layout]}, one target then none (--single): '
+                  f'{sm["rate_hz"]:.1f} Hz; largest gap in the same windows, median '
+                  f'{sm["gap_median_ms"]:.2f} ms, max {sm["gap_max_ms"]:.2f} ms: a Cartesian '
+                  'motion, no target arriving')  # fmt: skip
     report = {'machine': info, 'duration_s': duration, 'repeats': repeats, 'floor': floor,
               'pinned': bool(pins), 'layouts': table}
     OUT.mkdir(parents=True, exist_ok=True)
