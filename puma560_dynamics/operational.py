@@ -74,9 +74,9 @@ from .rotations import orientation_error_k, quat_from_matrix_k
 from .tool_kinematics import (
     ToolKinematics,
     _chain,
-    _fk_into,
     _jacobian_into,
     _jdot_terms_into,
+    _measures_into,
     _tool_point,
 )
 
@@ -262,9 +262,10 @@ def _f64(x, name: str, shape: tuple[int, ...]) -> np.ndarray:
     return np.ascontiguousarray(finite_array(x, name, shape))
 
 
-# -- task_terms compiled (one call: 107 -> ~10 us; the same arithmetic as the numpy path of
-# damping_schedule and robust_lambda, with the 6 x 6 Cholesky factors and triangular solves
-# written out, so it agrees with it to rounding, not to the bit: test_operational) ------------
+# -- task_terms compiled (one call: 109 -> 20 us; J, D, E and the measures by the kinematics'
+# own kernels, to the bit; the level and delta^2 as damping_schedule computes them; Lambda and
+# Jbar as robust_lambda does, with the 6 x 6 Cholesky factors and triangular solves written
+# out, so they agree with it to rounding, not to the bit: test_operational) ------------------
 
 
 @kernel
@@ -301,14 +302,11 @@ def _task_terms_into(g, tool, A, q, onset, max_damping, J, D, E, Lam, Jbar, meas
         for j in range(6):
             if not np.isfinite(A[i, j]):
                 return 3, 0.0
-    T = np.empty((4, 4))
-    zs, o3, o4, p = _fk_into(g, tool, q, T)
+    x6, y6, z6, zs, o3, o4, signed = _chain(g, q)
+    p = _tool_point(x6, y6, z6, o4, tool)
     _jacobian_into(zs, o3, o4, p, J)
     _jdot_terms_into(zs, o3, o4, p, D, E)
-    signed = _chain(g, q)[6]
-    meas[0] = abs(signed[2])
-    meas[1] = abs(signed[1]) / math.sqrt(g[1] * g[1] + g[4] * g[4])
-    meas[2] = abs(signed[0])
+    _measures_into(g, signed, meas)
     level = min(meas[0] / onset[0], meas[1] / onset[1], meas[2] / onset[2])
     level = min(1.0, max(0.0, level))
     delta2 = max_damping * max_damping * (1.0 - level * level)

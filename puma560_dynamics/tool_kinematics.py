@@ -280,17 +280,21 @@ def _jac_terms_many(g, tool, Q, T, J, D, E):
     return -1
 
 
+@kernel
+def _measures_into(g, signed, out):
+    """out (3,) <- the measures wrist, elbow, shoulder from _chain's signed values."""
+    out[0] = abs(signed[2])
+    out[1] = abs(signed[1]) / math.sqrt(g[1] * g[1] + g[4] * g[4])
+    out[2] = abs(signed[0])
+
+
 @njit(cache=True)
 def _measures_many(g, Q, out):
-    rho = math.sqrt(g[1] * g[1] + g[4] * g[4])
     for n in range(Q.shape[0]):
         for i in range(6):
             if not np.isfinite(Q[n, i]):
                 return n
-        meas = _chain(g, Q[n])[6]
-        out[n, 0] = abs(meas[2])
-        out[n, 1] = abs(meas[1]) / rho
-        out[n, 2] = abs(meas[0])
+        _measures_into(g, _chain(g, Q[n])[6], out[n])
     return -1
 
 
