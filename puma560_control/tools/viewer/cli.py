@@ -73,12 +73,8 @@ def warm_page(host: str, port: int, timeout: float = 10.0) -> bool:
     else depends on it)."""
     import urllib.request
 
-    if ':' in host:  # IPv6
-        url = f'http://[{"::1" if host == "::" else host}]:{port}/'
-    else:
-        url = f'{_url(host, port)}/'
     try:
-        req = urllib.request.Request(url, headers={'Accept-Encoding': 'gzip'})
+        req = urllib.request.Request(f'{_url(host, port)}/', headers={'Accept-Encoding': 'gzip'})
         with urllib.request.urlopen(req, timeout=timeout) as r:
             r.read()
         return True
@@ -118,6 +114,9 @@ def parse_args(argv):
 
 
 def _url(host: str, port: int) -> str:
+    """The page's URL on ``host``: a wildcard address as its loopback, IPv6 in brackets."""
+    if ':' in host:  # IPv6
+        return f'http://[{"::1" if host == "::" else host}]:{port}'
     return f'http://{"127.0.0.1" if host in ("0.0.0.0", "") else host}:{port}'
 
 
