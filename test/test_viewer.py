@@ -187,6 +187,17 @@ def test_arm_meshes_of_one_colour_go_as_vertices_and_faces():
     assert _one_color(one) == (0.2, 0.4, 0.6, 1.0)
 
 
+def test_the_page_url_opens_in_a_browser():
+    """The URL the viewer announces and warms: a wildcard address as its loopback, an IPv6
+    host in brackets."""
+    from puma560_control.tools.viewer.cli import _url
+
+    assert _url('127.0.0.1', 8080) == 'http://127.0.0.1:8080'
+    assert _url('0.0.0.0', 8080) == 'http://127.0.0.1:8080'
+    assert _url('::', 8080) == 'http://[::1]:8080'
+    assert _url('fe80::1', 81) == 'http://[fe80::1]:81'
+
+
 def test_warm_page_is_best_effort():
     from puma560_control.tools.viewer.cli import warm_page
 
