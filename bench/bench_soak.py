@@ -50,7 +50,9 @@ warm-up to the last. Tracing slows the loops: its rates and RSS are not the plai
 
 Report (printed, and ``bench/out/soak.json``): the rate and missed periods per minute of
 each loop, the RSS of every process over time and its growth (least-squares slope [kB/h],
-from the second minute on: start-up allocations excluded), every goal sent and whether it
+from the second minute on: start-up allocations excluded; and the same slope over each third
+of that time: a growth that slows is an allocator reaching new highs less often, one that
+keeps its pace a leak), every goal sent and whether it
 was reached or rejected (with the servo's reason from /rosout), and every warning by kind.
 The issue's goals: 0 crashes, every valid goal reached, RSS growth <= 1 MB/h per process,
 rate within 0.5 % of a 1-min run (``--against SOAK.json``: the report of a short run of
@@ -133,6 +135,20 @@ def slope_kb_per_h(samples: list[tuple[float, int]], skip_s: float = 60.0) -> fl
         return None
     t, r = np.array(pts, dtype=float).T
     return float(np.polyfit(t, r, 1)[0] * 3600.0)
+
+
+def slopes_by_part(samples: list[tuple[float, int]], parts: int = 3,
+                   skip_s: float = 60.0) -> list[float | None]:  # fmt: skip
+    """:func:`slope_kb_per_h` of each of ``parts`` equal spans of the time from ``skip_s``
+    after the first sample to the last: whether the growth slows (an allocator reaching new
+    highs less and less often) or keeps its pace (a leak)."""
+    pts = [(t, r) for t, r in samples if r is not None]
+    if len(pts) < 3:
+        return [None] * parts
+    start, end = pts[0][0] + skip_s, pts[-1][0]
+    edges = [start + (end - start) * k / parts for k in range(parts + 1)]
+    return [slope_kb_per_h([(t, r) for t, r in pts if lo <= t <= hi], skip_s=0.0)
+            for lo, hi in zip(edges[:-1], edges[1:], strict=True)]
 
 
 def heap_growth(directory: Path, pids: dict[str, int], after_wall: float) -> dict[str, list]:
@@ -444,6 +460,7 @@ def main(argv=None) -> int:
               'goal_verdicts': dict(verdicts), 'warnings': dict(warnings),
               'rss_kb': dict(rss),
               'rss_growth_kb_per_h': {k: slope_kb_per_h(v) for k, v in rss.items()},
+              'rss_growth_by_third_kb_per_h': {k: slopes_by_part(v) for k, v in rss.items()},
               'loops_per_minute': loops, 'attached': attach, 'pinned': bool(plan['loop']),
               'servo_rate_hz': mean_rate(loops.get('servo_node', [])),
               'servo_rate_after_first_minute_hz': mean_rate_after_first_minute(
@@ -465,7 +482,9 @@ def main(argv=None) -> int:
     for name, s in report['rss_growth_kb_per_h'].items():
         print(f'RSS {name}: {rss[name][0][1]} -> {rss[name][-1][1]} kB, growth '
               f'{"n/a" if s is None else f"{s:.0f} kB/h ({s / 3600:.3f} kB/s)"} '
-              '(least squares from minute 1)')
+              '(least squares from minute 1); by thirds: '
+              + ', '.join('n/a' if x is None else f'{x:.0f}'
+                          for x in report['rss_growth_by_third_kb_per_h'][name]))
     if 'recorder_queue_high_water' in report:
         print(f'recorder writer queue: at most {report["recorder_queue_high_water"]} '
               'messages waiting')
