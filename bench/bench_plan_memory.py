@@ -32,7 +32,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from benchutil import OUT, machine_line  # noqa: E402
+from benchutil import OUT, machine_line, rss_kb  # noqa: E402
 
 from puma560_control.servo.cartesian_trajectory import (  # noqa: E402
     CARTESIAN_LIMITS,
@@ -47,14 +47,6 @@ from puma560_dynamics.tool_kinematics import ToolKinematics  # noqa: E402
 
 SOAK_TARGETS_PER_H = 400 / 0.5  # the 30-minute soak's Cartesian targets (one goal in three)
 Q_START = np.deg2rad([0.0, -30.0, 60.0, 0.0, 45.0, 0.0])
-
-
-def rss_kb(pid: int) -> int:
-    with open(f'/proc/{pid}/status') as fh:
-        for line in fh:
-            if line.startswith('VmRSS:'):
-                return int(line.split()[1])
-    raise RuntimeError(f'no VmRSS for pid {pid}')
 
 
 def per_1000(series: list[tuple[int, int]]) -> float | None:
@@ -98,7 +90,10 @@ def main(argv: list[str] | None = None) -> int:
                 refused += 1
             times.append(time.perf_counter() - t0)
             if k % args.every == 0:
-                series.append((k, rss_kb(worker.pid)))
+                rss = rss_kb(worker.pid)
+                if rss is None:
+                    raise RuntimeError(f'the planning process (pid {worker.pid}) is gone')
+                series.append((k, rss))
     finally:
         worker.close()
     tenth = args.plans / 10

@@ -80,7 +80,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import loopmon  # noqa: E402
-from benchutil import BIN, CONFIG, OUT, isolate_ros, machine_line  # noqa: E402
+from benchutil import BIN, CONFIG, OUT, isolate_ros, machine_line, rss_kb  # noqa: E402
 
 # [s] a goal not reached by then counts as such: a 1.5 s goal between far configurations is
 # stretched to the limits (joint 6 crossing 425 deg at 4 rad/s takes ~2 s more); 1-minute
@@ -88,16 +88,6 @@ from benchutil import BIN, CONFIG, OUT, isolate_ros, machine_line  # noqa: E402
 WAIT_S = 8.0
 ATTACHABLE = ('recorder', 'viewer', 'browser')
 CHROMIUM, CHROMEDRIVER = '/usr/bin/chromium', '/usr/bin/chromedriver'
-
-
-def rss_kb(pid: int) -> int | None:
-    try:
-        for line in Path(f'/proc/{pid}/status').read_text().splitlines():
-            if line.startswith('VmRSS:'):
-                return int(line.split()[1])
-    except OSError:
-        return None
-    return None
 
 
 def planning_process(pid: int) -> int | None:

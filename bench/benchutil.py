@@ -1,7 +1,7 @@
 """
 Helpers shared by the loop benchmarks (bench_control_quality, bench_servo_loop,
-bench_distributed): the machine description, plain-text tables, output paths, and the ROS
-isolation every benchmark sets before rclpy is imported.
+bench_distributed, ...): the machine description, plain-text tables, output paths, a
+process's RSS, and the ROS isolation every benchmark sets before rclpy is imported.
 
 Run on its own it prints the machine description (so ``make bench``, which runs every
 ``bench/*.py``, runs it harmlessly).
@@ -28,6 +28,18 @@ def isolate_ros(localhost: bool = True) -> int:
     by a running participant) and, by default, discovery on loopback only. Call before
     importing rclpy. Returns the domain id."""
     return isolate(localhost=localhost, rng=random.Random(os.getpid() ^ 0x560))
+
+
+def rss_kb(pid: int) -> int | None:
+    """The resident set of process ``pid`` [kB] (VmRSS of /proc/<pid>/status); None when it
+    is gone or has none (a zombie)."""
+    try:
+        for line in Path(f'/proc/{pid}/status').read_text().splitlines():
+            if line.startswith('VmRSS:'):
+                return int(line.split()[1])
+    except OSError:
+        return None
+    return None
 
 
 def machine_info() -> dict:
