@@ -29,6 +29,7 @@ from puma560_control.servo.cartesian_trajectory import (
     joint_to_cartesian,
     validate_pose,
 )
+from puma560_control.servo.idle_cgroup import GROUP, IdleGroup, prepare_idle_group
 from puma560_control.servo.plan_handover import PlanHandover
 from puma560_control.servo.plan_worker import (
     KEPT_PLANS,
@@ -475,6 +476,11 @@ def test_a_refused_idle_policy_falls_back_to_the_nicest_niceness():
                    '19']
 
 
+def _in_idle_group(pid: int) -> bool:
+    with open(f'/proc/{pid}/cgroup') as fh:
+        return any(line.endswith('/' + GROUP) for line in fh.read().splitlines())
+
+
 def test_the_process_leaves_the_cpu_its_parent_is_pinned_to():
     """A parent pinned to one CPU (as make demo pins the servo's process): the child runs
     on the others, and says so; an unpinned parent's child stays where it is."""
@@ -497,9 +503,15 @@ def test_the_process_leaves_the_cpu_its_parent_is_pinned_to():
                                 f'[{loop_cpu}] it inherited, at the normal priority (no loop '
                                 'on its CPUs)')  # fmt: skip
         assert os.sched_getaffinity(free.pid) == cpus
-        assert free.where == (f"on CPUs {sorted(cpus)}, as its parent, at SCHED_IDLE from its "
-                              "first plan on (it shares the loop's CPUs: the loop preempts "
-                              "it)")  # fmt: skip
+        group = prepare_idle_group()  # what the child found: the same system, the same answer
+        if isinstance(group, IdleGroup):
+            assert free.where == (f"on CPUs {sorted(cpus)}, as its parent, at SCHED_IDLE in the "
+                                  f"idle cpu cgroup {group} from its first plan on (it shares "
+                                  "the loop's CPUs: the loop preempts it)")  # fmt: skip
+        else:
+            assert free.where == (f"on CPUs {sorted(cpus)}, as its parent, at SCHED_IDLE from "
+                                  "its first plan on (it shares the loop's CPUs: the loop "
+                                  f"preempts it; no idle cpu cgroup: {group})")  # fmt: skip
         # sharing the loop's CPUs it steps aside once its first plan is answered (the
         # policy is set right after that answer is sent); off them it keeps the normal one
         deadline = time.monotonic() + 10.0
@@ -507,6 +519,13 @@ def test_the_process_leaves_the_cpu_its_parent_is_pinned_to():
             time.sleep(0.01)
         assert os.sched_getscheduler(free.pid) == os.SCHED_IDLE
         assert os.sched_getscheduler(pinned.pid) == os.SCHED_OTHER
+        # ... and into the idle cgroup where there is one (moved right after the policy);
+        # the pinned one stays in its parent's
+        while (isinstance(group, IdleGroup) and not _in_idle_group(free.pid)
+               and time.monotonic() < deadline):  # fmt: skip
+            time.sleep(0.01)
+        in_group = {w: _in_idle_group(w.pid) for w in workers}
+        assert in_group == {free: isinstance(group, IdleGroup), pinned: False}
         # the policy is a thread's: the child has no other thread that would keep the normal
         # one (numpy's and scipy's OpenBLAS start a worker per further CPU unless told not to)
         for w in workers:

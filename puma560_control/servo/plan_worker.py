@@ -55,13 +55,20 @@ gets a small share of a CPU that normal work keeps busy (the kernel's weight 3 a
 1024), so there a plan comes late and is planned again with a longer lead. Moved off a
 pinned loop's CPUs it keeps the normal priority: it competes with no loop there, and
 idle on a CPU that the rest of the machine saturates (the demo's CPU 0, with dynamics_node
-and every other process) it would wait seconds for a plan. Its first message says where
-and how it runs (:attr:`PlanWorker.where`, in the servo's start line). No ROS.
+and every other process) it would wait seconds for a plan. Sharing the loop's CPUs it also
+moves, with its first lowered priority, into an idle cpu cgroup where the system lets it
+make one (:mod:`.idle_cgroup`: root, or a delegated cgroup): with the kernel's autogroups
+on, a loop started in another session meets the planner's session group, not its thread,
+and a SCHED_IDLE thread in a normal group is not idle to it; an idle cgroup is. Where the
+cgroup cannot be made the start line says why, and SCHED_IDLE alone applies. Its first
+message says where and how it runs (:attr:`PlanWorker.where`, in the servo's start line).
+No ROS.
 """
 
 from __future__ import annotations
 
 import errno
+import functools
 import itertools
 import os
 import pickle
@@ -75,6 +82,8 @@ from collections import OrderedDict
 from collections.abc import Callable
 from multiprocessing.connection import Connection
 from typing import TYPE_CHECKING
+
+from puma560_control.servo.idle_cgroup import IdleGroup, enter, prepare_idle_group
 
 if TYPE_CHECKING:  # imported by the child only once it left its parent's CPUs (main)
     from puma560_control.servo.cartesian_trajectory import CartesianPlanner, CartesianTrajectory
@@ -154,12 +163,20 @@ def run_in_background(set_policy: Callable[[], None] | None = None) -> str:
         return f'at nice {os.nice(0)} (SCHED_IDLE refused: {type(exc).__name__}: {exc})'
 
 
-def _lower_priority() -> None:
-    """The child's priority after its first plan (module docstring); a fallback is said on
-    its stderr (the servo's log), there being no message for it."""
+def _lower_priority(group: IdleGroup | str) -> None:
+    """The child's priority after its first plan (module docstring): SCHED_IDLE, and into
+    the idle cpu cgroup ``group`` when there is one (:mod:`.idle_cgroup`; a str: why there
+    is none, said in the start line). A fallback or a refused move is said on its stderr
+    (the servo's log), there being no message for it."""
     how = run_in_background()
     if not how.startswith('at SCHED_IDLE'):
         print(f'planning process: {how}', file=sys.stderr, flush=True)
+    if isinstance(group, IdleGroup):
+        try:
+            enter(group)
+        except OSError as exc:
+            print(f'planning process: not moved into the idle cpu cgroup {group} '
+                  f'({type(exc).__name__}: {exc})', file=sys.stderr, flush=True)  # fmt: skip
 
 
 # -- the child ---------------------------------------------------------------------------
@@ -416,15 +433,22 @@ def main(argv: list[str] | None = None) -> int:
     inherited = os.sched_getaffinity(0)
     where = leave_parent_cpus(machine_cpus())
     shares = bool(os.sched_getaffinity(0) & inherited)  # not moved off a pinned loop's CPUs
+    after_first = None
     if shares:
-        where += (", at SCHED_IDLE from its first plan on (it shares the loop's CPUs: the "
-                  'loop preempts it)')  # fmt: skip
+        group = prepare_idle_group()
+        if isinstance(group, IdleGroup):
+            where += (f", at SCHED_IDLE in the idle cpu cgroup {group} from its first plan on "
+                      "(it shares the loop's CPUs: the loop preempts it)")  # fmt: skip
+        else:
+            where += (", at SCHED_IDLE from its first plan on (it shares the loop's CPUs: "
+                      f"the loop preempts it; no idle cpu cgroup: {group})")  # fmt: skip
+        after_first = functools.partial(_lower_priority, group)
     else:
         where += ', at the normal priority (no loop on its CPUs)'
     conn = Connection(int(args[0]))
     try:
         conn.send(('started', where))
-        serve(conn, after_first=_lower_priority if shares else None)
+        serve(conn, after_first=after_first)
     except (EOFError, OSError):  # the parent went away before the first message
         pass
     finally:
