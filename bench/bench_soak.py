@@ -141,6 +141,28 @@ def slopes_by_part(samples: list[tuple[float, int]], parts: int = 3,
             for lo, hi in zip(edges[:-1], edges[1:], strict=True)]
 
 
+def cpu_by_minute(samples: list[tuple[float, dict, float | None]]) -> list[dict]:
+    """Per whole or partial minute of (t [s], :func:`loopmon.cpu_jiffies`, the container's
+    CPU seconds) samples: each CPU's busy and steal shares (:func:`loopmon.cpu_shares`) and
+    the container's CPU [% of a core], between the last sample at or before the minute's
+    start and the last one within it."""
+    out = []
+    if len(samples) < 2:
+        return out
+    minutes = int(samples[-1][0] // 60) + 1
+    for m in range(minutes):
+        before = [s for s in samples if s[0] <= 60.0 * m]
+        within = [s for s in samples if 60.0 * m < s[0] <= 60.0 * (m + 1)]
+        if not before or not within:
+            continue
+        (t0, j0, c0), (t1, j1, c1) = before[-1], within[-1]
+        row = {'minute': m, 'cpus': loopmon.cpu_shares(j0, j1)}
+        if c0 is not None and c1 is not None and t1 > t0:
+            row['container_pct'] = 100.0 * (c1 - c0) / (t1 - t0)
+        out.append(row)
+    return out
+
+
 def heap_growth(directory: Path, pids: dict[str, int], after_wall: float) -> dict[str, list]:
     """Per RSS series, :func:`top_growth` from the first snapshot of its process written
     at or after ``after_wall`` (wall clock [s]: the warm-up excluded) to its last one."""
@@ -367,6 +389,7 @@ def main(argv=None) -> int:
             raise RuntimeError(f'no joint states within 90 s (logs: {logs})')
         t0, t0_wall = time.monotonic(), time.time()
         next_rss = 0.0
+        cpu_samples: list[tuple[float, dict, float | None]] = []
         next_restart = args.restart_every * 60.0 if args.restart_every > 0 else float('inf')
         end = args.minutes * 60.0
         k = 0
@@ -381,6 +404,8 @@ def main(argv=None) -> int:
                 if planner is not None:  # the servo's planning process, once it runs
                     rss['planning process'].append((round(now, 1), rss_kb(planner)))
                     pids['planning process'] = planner
+                cpu_samples.append((now, loopmon.cpu_jiffies(),
+                                    loopmon.cpu_seconds(procs['container'].pid)))
                 next_rss += args.rss_every
             if now >= next_restart:
                 os.killpg(procs['dynamics_node'].pid, signal.SIGKILL)
@@ -451,7 +476,8 @@ def main(argv=None) -> int:
               'rss_kb': dict(rss),
               'rss_growth_kb_per_h': {k: slope_kb_per_h(v) for k, v in rss.items()},
               'rss_growth_by_third_kb_per_h': {k: slopes_by_part(v) for k, v in rss.items()},
-              'loops_per_minute': loops, 'attached': attach, 'pinned': bool(plan['loop']),
+              'loops_per_minute': loops, 'cpu_per_minute': cpu_by_minute(cpu_samples),
+              'attached': attach, 'pinned': bool(plan['loop']),
               'servo_rate_hz': mean_rate(loops.get('servo_node', [])),
               'servo_rate_after_first_minute_hz': mean_rate_after_first_minute(
                   loops.get('servo_node', []), args.minutes)}  # fmt: skip
@@ -469,6 +495,15 @@ def main(argv=None) -> int:
              else 'not pinned'))  # fmt: skip
     for name, v in loops.items():
         print(f'{name}: ' + ', '.join(f'{x["rate_hz"]:.1f} Hz/{x["missed"]}' for x in v))
+    loop_cpu = f'cpu{plan["loop"][-1]}' if plan['loop'] else None
+    for name in sorted({n for row in report['cpu_per_minute'] for n in row['cpus']}):
+        mark = " (the loop's)" if name == loop_cpu else ''
+        print(f'{name}{mark} busy / steal % per minute: ' + ', '.join(
+            f'{row["cpus"][name]["busy_pct"]:.0f}/{row["cpus"][name]["steal_pct"]:.1f}'
+            for row in report['cpu_per_minute'] if name in row['cpus']))  # fmt: skip
+    print('container CPU per minute [% of a core]: ' + ', '.join(
+        f'{row["container_pct"]:.0f}' for row in report['cpu_per_minute']
+        if 'container_pct' in row))  # fmt: skip
     for name, s in report['rss_growth_kb_per_h'].items():
         print(f'RSS {name}: {rss[name][0][1]} -> {rss[name][-1][1]} kB, growth '
               f'{"n/a" if s is None else f"{s:.0f} kB/h ({s / 3600:.3f} kB/s)"} '

@@ -280,6 +280,30 @@ def machine_cpu() -> tuple[int, int]:
     return total - idle, total
 
 
+def cpu_jiffies() -> dict[str, list[int]]:
+    """Each CPU's row of /proc/stat ('cpu0': [user, nice, system, idle, iowait, irq,
+    softirq, steal], jiffies)."""
+    rows = {}
+    for line in Path('/proc/stat').read_text().splitlines():
+        name, *vals = line.split()
+        if name.startswith('cpu') and name != 'cpu':
+            rows[name] = [int(x) for x in vals[:8]]
+    return rows
+
+
+def cpu_shares(j0: dict[str, list[int]], j1: dict[str, list[int]]) -> dict[str, dict]:
+    """Per CPU between two :func:`cpu_jiffies`: 'busy_pct' (all but idle and iowait) and
+    'steal_pct' (time the hypervisor gave another guest: the VM's CPU was not ours) [% of
+    that CPU's time]."""
+    out = {}
+    for name, v1 in j1.items():
+        d = [b - a for a, b in zip(j0.get(name, v1), v1, strict=True)]
+        total = max(1, sum(d))
+        out[name] = {'busy_pct': 100.0 * (total - d[3] - d[4]) / total,
+                     'steal_pct': 100.0 * d[7] / total}  # fmt: skip
+    return out
+
+
 def busy_pct(b0, b1) -> float:
     """How busy the whole machine was between two :func:`machine_cpu` [% of all cores]."""
     return 100.0 * (b1[0] - b0[0]) / max(1, b1[1] - b0[1])
