@@ -143,17 +143,18 @@ def slopes_by_part(samples: list[tuple[float, int]], parts: int = 3,
 
 def cpu_by_minute(samples: list[tuple[float, dict, float | None]]) -> list[dict]:
     """Per whole or partial minute of (t [s], :func:`loopmon.cpu_jiffies`, the container's
-    CPU seconds) samples: each CPU's busy and steal shares (:func:`loopmon.cpu_shares`) and
-    the container's CPU [% of a core], between the last sample at or before the minute's
-    start and the last one within it."""
+    CPU seconds) samples: each CPU's busy and steal shares (:func:`loopmon.cpu_shares`: of
+    the time the kernel accounted to that CPU) and the container's CPU [% of a core, by
+    the wall clock], from the last sample before the minute (its first sample, for minute
+    0) to its last one."""
     out = []
     if len(samples) < 2:
         return out
     minutes = int(samples[-1][0] // 60) + 1
     for m in range(minutes):
-        before = [s for s in samples if s[0] <= 60.0 * m]
-        within = [s for s in samples if 60.0 * m < s[0] <= 60.0 * (m + 1)]
-        if not before or not within:
+        before = [s for s in samples if s[0] < 60.0 * m] or samples[:1]
+        within = [s for s in samples if 60.0 * m <= s[0] < 60.0 * (m + 1)]
+        if not within or within[-1] is before[-1]:
             continue
         (t0, j0, c0), (t1, j1, c1) = before[-1], within[-1]
         row = {'minute': m, 'cpus': loopmon.cpu_shares(j0, j1)}
