@@ -91,16 +91,13 @@ def test_why_not_is_said(tmp_path):
     root = _tree(tmp_path / 'old', '/sys/fs/cgroup/cpu,cpuacct')
     why = prepare_idle_group('2:cpu,cpuacct:/\n', V1_MOUNTS, root)
     assert why == f'{root}/sys/fs/cgroup/cpu,cpuacct/{GROUP} has no cpu.idle (a kernel before 5.15)'
-    # no permission (a read-only parent: the file system refuses the directory)
-    ro = tmp_path / 'ro' / 'sys' / 'fs' / 'cgroup' / 'cpu,cpuacct'
-    ro.mkdir(parents=True)
-    ro.chmod(0o555)
-    try:
-        why = prepare_idle_group('2:cpu,cpuacct:/\n', V1_MOUNTS, str(tmp_path / 'ro'))
-        if os.geteuid() != 0:  # root writes into a read-only directory all the same
-            assert why.startswith(f'cannot make {ro}/{GROUP}: PermissionError')
-    finally:
-        ro.chmod(0o755)
+    # a parent the file system refuses to make a directory in (a file where the cgroup
+    # should be: refused to root too, unlike a read-only directory)
+    blocked = tmp_path / 'blocked' / 'sys' / 'fs' / 'cgroup' / 'cpu,cpuacct'
+    blocked.parent.mkdir(parents=True)
+    blocked.write_text('')
+    why = prepare_idle_group('2:cpu,cpuacct:/\n', V1_MOUNTS, str(tmp_path / 'blocked'))
+    assert why.startswith(f'cannot make {blocked}/{GROUP}: NotADirectoryError')
 
 
 def _system_group():
