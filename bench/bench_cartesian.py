@@ -69,6 +69,7 @@ from benchutil import (  # noqa: E402
     machine_line,
     sig,
 )
+from loopmon import machine_cpu  # noqa: E402
 
 isolate_ros()  # before rclpy is imported (by the harness)
 
@@ -297,11 +298,6 @@ def _cpu_seconds(pid: int) -> float | None:
     return (int(fields[11]) + int(fields[12])) / CLK_TCK
 
 
-def _machine_cpu() -> tuple[int, int]:
-    vals = [int(x) for x in Path('/proc/stat').read_text().split('\n', 1)[0].split()[1:]]
-    return sum(vals[:8]) - vals[3] - vals[4], sum(vals[:8])
-
-
 def _stop(procs: dict[str, subprocess.Popen], timeout: float = 15.0) -> dict[str, int]:
     """SIGINT each process started here (they exit 0), SIGKILL its session after timeout."""
     for p in procs.values():
@@ -396,7 +392,7 @@ def realtime(run: int, logs: Path) -> dict:
         tgt = goal()
         cpu0 = {n: _cpu_seconds(p.pid) for n, p in procs.items()}
         own0 = time.process_time()
-        m0, w0 = _machine_cpu(), time.monotonic()
+        m0, w0 = machine_cpu(), time.monotonic()
         states.clear()
         diags.clear()
         t_sent = time.time()
@@ -406,7 +402,7 @@ def realtime(run: int, logs: Path) -> dict:
         end = time.monotonic() + duration + RT_SETTLE
         while time.monotonic() < end:
             ex.spin_once(timeout_sec=0.02)
-        m1, w1 = _machine_cpu(), time.monotonic()
+        m1, w1 = machine_cpu(), time.monotonic()
         cpu1 = {n: _cpu_seconds(p.pid) for n, p in procs.items()}
         own = time.process_time() - own0
         ex.shutdown()

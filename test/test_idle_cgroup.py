@@ -98,6 +98,13 @@ def test_why_not_is_said(tmp_path):
     blocked.write_text('')
     why = prepare_idle_group('2:cpu,cpuacct:/\n', V1_MOUNTS, str(tmp_path / 'blocked'))
     assert why.startswith(f'cannot make {blocked}/{GROUP}: NotADirectoryError')
+    # a process cgroup the tree does not have (gone, or a mount that hides it): declined,
+    # and no cgroup is made on the way to it
+    root = _tree(tmp_path / 'gone', '/sys/fs/cgroup/cpu,cpuacct')
+    why = prepare_idle_group('2:cpu,cpuacct:/user/gone\n', V1_MOUNTS, root)
+    assert why.startswith(f'cannot make {root}/sys/fs/cgroup/cpu,cpuacct/user/gone/{GROUP}: '
+                          'FileNotFoundError')
+    assert not os.path.exists(f'{root}/sys/fs/cgroup/cpu,cpuacct/user')
 
 
 def _system_group():

@@ -143,7 +143,9 @@ def prepare_idle_group(proc_cgroup: str | None = None, mountinfo: str | None = N
                     '(cgroup v2: its cgroup.subtree_control has no "cpu")')  # fmt: skip
     group = os.path.join(parent, GROUP)
     try:
-        os.makedirs(group, exist_ok=True)
+        os.mkdir(group)  # in a cgroup that exists: never a parent of ours made on the way
+    except FileExistsError:
+        pass
     except OSError as exc:
         return f'cannot make {group}: {type(exc).__name__}: {exc.strerror or exc}'
     idle = os.path.join(group, 'cpu.idle')

@@ -436,12 +436,12 @@ def main(argv: list[str] | None = None) -> int:
     after_first = None
     if shares:
         group = prepare_idle_group()
+        why = "it shares the loop's CPUs: the loop preempts it"
         if isinstance(group, IdleGroup):
-            where += (f", at SCHED_IDLE in the idle cpu cgroup {group} from its first plan on "
-                      "(it shares the loop's CPUs: the loop preempts it)")  # fmt: skip
+            where += f', at SCHED_IDLE in the idle cpu cgroup {group} from its first plan on '
+            where += f'({why})'
         else:
-            where += (", at SCHED_IDLE from its first plan on (it shares the loop's CPUs: "
-                      f"the loop preempts it; no idle cpu cgroup: {group})")  # fmt: skip
+            where += f', at SCHED_IDLE from its first plan on ({why}; no idle cpu cgroup: {group})'
         after_first = functools.partial(_lower_priority, group)
     else:
         where += ', at the normal priority (no loop on its CPUs)'
