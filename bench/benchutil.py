@@ -1,7 +1,8 @@
 """
 Helpers shared by the loop benchmarks (bench_control_quality, bench_servo_loop,
 bench_distributed, ...): the machine description, plain-text tables, output paths, a
-process's RSS, and the ROS isolation every benchmark sets before rclpy is imported.
+process's RSS and its tuple free lists, and the ROS isolation every benchmark sets before
+rclpy is imported.
 
 Run on its own it prints the machine description (so ``make bench``, which runs every
 ``bench/*.py``, runs it harmlessly).
@@ -12,7 +13,9 @@ from __future__ import annotations
 import os
 import platform
 import random
+import re
 import sys
+import tempfile
 from pathlib import Path
 
 from puma560_control.tools.ros_domain import isolate
@@ -40,6 +43,42 @@ def rss_kb(pid: int) -> int | None:
     except OSError:
         return None
     return None
+
+
+GC_HEADER = 16  # bytes before a tuple object (PyGC_Head), allocated with it
+_FREE_TUPLES = re.compile(r'^\s*([\d,]+) free (\d+)-sized PyTupleObjects \* (\d+) bytes each')
+
+
+def tuple_free_lists() -> dict[int, tuple[int, int]]:
+    """
+    This process's tuple free lists now: {items: (count, bytes)}, from
+    ``sys._debugmallocstats`` (which writes to file descriptor 2, read back here); bytes are
+    count x (the object's size + its GC header). CPython (3.11) keeps a freed tuple of 1 to
+    20 items on the free list of its size, at most 2000 a size, for the next tuple of that
+    size, instead of returning it to the allocator: up to 4.96 MB that a process's RSS holds
+    once the lists are full and that tracemalloc still counts where each tuple was made.
+    """
+    with tempfile.TemporaryFile(mode='w+b') as f:
+        sys.stderr.flush()
+        saved = os.dup(2)
+        try:
+            os.dup2(f.fileno(), 2)
+            sys._debugmallocstats()
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+        f.seek(0)
+        text = f.read().decode(errors='replace')
+    out = {}
+    for line in text.splitlines():
+        m = _FREE_TUPLES.match(line)
+        if m:
+            count, items, size = int(m[1].replace(',', '')), int(m[2]), int(m[3])
+            out[items] = (count, count * (size + GC_HEADER))
+    if not out:
+        raise RuntimeError('sys._debugmallocstats printed no tuple free lists (a Python '
+                           'other than CPython 3.11?)')
+    return out
 
 
 def machine_info() -> dict:
