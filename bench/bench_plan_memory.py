@@ -37,7 +37,13 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from benchutil import OUT, machine_line, rss_kb, tuple_free_lists  # noqa: E402
+from benchutil import (  # noqa: E402
+    OUT,
+    free_list_change,
+    machine_line,
+    rss_kb,
+    tuple_free_lists,
+)
 
 from puma560_control.servo.cartesian_trajectory import (  # noqa: E402
     CARTESIAN_LIMITS,
@@ -146,11 +152,8 @@ def main(argv: list[str] | None = None) -> int:
               'soak_hours': args.plans / SOAK_TARGETS_PER_H,
               'in_process': args.in_process}
     if args.in_process:
-        report['tuple_free_lists'] = {n: {'start': free_start.get(n, (0, 0)),
-                                          'end': free_end.get(n, (0, 0))}
-                                      for n in sorted(set(free_start) | set(free_end))}
-        report['tuple_free_list_kb'] = {k: sum(v[1] for v in f.values()) / 1024
-                                        for k, f in (('start', free_start), ('end', free_end))}
+        report['tuple_free_lists'], report['tuple_free_list_kb'], free_line = free_list_change(
+            free_start, free_end)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(report, indent=1))
     print(report['machine'])
@@ -163,12 +166,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f'second half: {half:.1f} kB per 1000 plans '
           f"({half * SOAK_TARGETS_PER_H / 1000:.0f} kB/h at the soak's rate)")
     if args.in_process:
-        kb = report['tuple_free_list_kb']
-        grew = [(n, v['start'][0], v['end'][0]) for n, v in report['tuple_free_lists'].items()
-                if v['end'][0] - v['start'][0] >= 100]
-        print(f"tuple free lists: {kb['start']:.0f} kB at the start, {kb['end']:.0f} kB at the "
-              'end; grown by >= 100: '
-              + (', '.join(f'{n}-tuples {a} -> {b}' for n, a, b in grew) or 'none'))
+        print(free_line)
     print(f'wrote {args.out}')
     return 0
 

@@ -15,19 +15,15 @@ shown as the target frame) with its verdict on the status line, and the arm movi
 each goal. Each draw pushes what changed, as the viewer's timer does. This process's RSS
 (VmRSS) is read every simulated minute.
 
-CPython keeps a freed tuple of 1 to 20 items on a free list of its size, at most 2000 a
-size, for the next tuple of that size, instead of returning it to the allocator. A list
-gains one entry whenever a tuple made at another size is resized to this one and freed, as
-``tuple(generator)`` makes them (it starts at 10 items); viser builds its props so. Those
-lists fill over the first thousands of draws and then stay full: a bounded rise, not a
-leak. The report puts the free lists' bytes (``sys._debugmallocstats``: their count times
-the object's size with its 16-byte GC header) at the start and at the end beside the RSS
-rise, and names the minute after which RSS no longer rose.
+CPython keeps freed tuples of 1 to 20 items on free lists, at most 2000 a size, which fill
+over the first thousands of draws and then stay full (:func:`benchutil.tuple_free_lists`): a
+bounded rise, not a leak. The report puts the lists' bytes at the start and at the end beside
+the RSS rise, and names the minute after which RSS no longer rose.
 
 Report (printed, and the JSON): the RSS series; its growth over each tenth of the run
 from minute 1 (least squares, kB per simulated hour; minute 0 builds the page and the arm);
-the last minute RSS rose; the tuple free lists at
-the start and at the end, by size. Not a test.
+the last minute RSS rose; the tuple free lists at the start and at the end, by size. Not a
+test.
 """
 
 from __future__ import annotations
@@ -45,11 +41,19 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from benchutil import OUT, machine_line, rss_kb, tuple_free_lists  # noqa: E402
+from benchutil import (  # noqa: E402
+    OUT,
+    free_list_change,
+    machine_line,
+    rss_kb,
+    tuple_free_lists,
+)
 
 GOAL_EVERY_S = 1.5  # the 30-minute soak's pace: 1201 goals, 400 of them Cartesian targets
 OBS_DT_S = 0.02  # the plots' resolution: the viewer drops ~/error samples closer than it
 NODES = ('servo_node', 'arm_sim', 'dynamics_node')
+
+
 def per_hour(series: list[tuple[float, int]]) -> float | None:
     """Least-squares growth [kB per simulated hour] of (minute, rss [kB])."""
     if len(series) < 3:
@@ -152,15 +156,12 @@ def main(argv: list[str] | None = None) -> int:
                        if 1 + i * tenth <= m <= 1 + (i + 1) * tenth]) for i in range(10)]
     rose = [m for (m, r), (_, r0) in zip(series[1:], series[:-1], strict=True) if r > r0]
     last_rise = rose[-1] if rose else 0
-    by_size = {n: {'start': free_start.get(n, (0, 0)), 'end': free_end.get(n, (0, 0))}
-               for n in sorted(set(free_start) | set(free_end))}
-    free_bytes = [sum(v[1] for v in f.values()) for f in (free_start, free_end)]
+    by_size, free_kb, free_line = free_list_change(free_start, free_end)
     report = {'machine': machine_line(), 'minutes': minutes, 'draw_hz': args.draw_hz,
               'draws': draws, 'wall_s': wall, 'rss_kb': series,
               'growth_kb_per_h_by_tenth': parts, 'last_minute_rss_rose': last_rise,
               'rss_rise_from_minute_1_kb': series[-1][1] - series[1][1],
-              'tuple_free_lists': by_size,
-              'tuple_free_list_kb': {'start': free_bytes[0] / 1024, 'end': free_bytes[1] / 1024}}
+              'tuple_free_lists': by_size, 'tuple_free_list_kb': free_kb}
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(report, indent=1))
     print(report['machine'])
@@ -172,11 +173,7 @@ def main(argv: list[str] | None = None) -> int:
           f'(+{report["rss_rise_from_minute_1_kb"]} kB); last rose in minute {last_rise}')
     print('growth by tenth [kB per simulated hour]: '
           + ', '.join('n/a' if g is None else f'{g:.0f}' for g in parts))
-    grew = [(n, v['start'][0], v['end'][0]) for n, v in by_size.items()
-            if v['end'][0] - v['start'][0] >= 100]
-    print(f'tuple free lists: {free_bytes[0] / 1024:.0f} kB at the start, '
-          f'{free_bytes[1] / 1024:.0f} kB at the end; grown by >= 100: '
-          + (', '.join(f'{n}-tuples {a} -> {b}' for n, a, b in grew) or 'none'))
+    print(free_line)
     print(f'wrote {args.out}')
     return 0
 

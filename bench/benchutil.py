@@ -81,6 +81,21 @@ def tuple_free_lists() -> dict[int, tuple[int, int]]:
     return out
 
 
+def free_list_change(start: dict[int, tuple[int, int]],
+                     end: dict[int, tuple[int, int]]) -> tuple[dict, dict, str]:
+    """Two :func:`tuple_free_lists` readings compared: ({items: {'start': (count, bytes),
+    'end': ...}}, {'start': kB, 'end': kB}, a line naming the sizes grown by >= 100)."""
+    by_size = {n: {'start': start.get(n, (0, 0)), 'end': end.get(n, (0, 0))}
+               for n in sorted(set(start) | set(end))}
+    kb = {k: sum(v[1] for v in f.values()) / 1024 for k, f in (('start', start), ('end', end))}
+    grew = [(n, v['start'][0], v['end'][0]) for n, v in by_size.items()
+            if v['end'][0] - v['start'][0] >= 100]
+    line = (f"tuple free lists: {kb['start']:.0f} kB at the start, {kb['end']:.0f} kB at the "
+            'end; grown by >= 100: '
+            + (', '.join(f'{n}-tuples {a} -> {b}' for n, a, b in grew) or 'none'))
+    return by_size, kb, line
+
+
 def machine_info() -> dict:
     """CPU model, cores (total and usable), load average now, platform and Python."""
     cpu = 'unknown'
